@@ -1,0 +1,3 @@
+from resadapt.cli import main
+
+raise SystemExit(main())

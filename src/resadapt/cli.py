@@ -1,0 +1,180 @@
+"""Command line: ``resadapt run|scenarios|sweep|report|bench|demo`` (SPEC 4).
+
+Misuse (unknown robot, scenario or key, bad value) exits with status 2 and one line naming the
+problem and the valid choices, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from resadapt.errors import ResadaptError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, status 2
+        self.exit(EXIT_USAGE, f"resadapt: error: {message}\n")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    from resadapt.robots import CONTROLLERS, ROBOT_NAMES
+
+    p = _Parser(prog="resadapt", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("run", help="run one robot/controller/scenario")
+    r.add_argument("robot", choices=ROBOT_NAMES)
+    r.add_argument("--controller", choices=CONTROLLERS, default="residual")
+    r.add_argument("--scenario", default=None, help="named scenario (see `resadapt scenarios`)")
+    r.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key (repeatable), e.g. payload.mass=10")
+    r.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--out", type=Path, default=None, help="run folder (default runs/<name>)")
+    r.add_argument("--json", action="store_true", help="print the summary as JSON (last line)")
+    r.add_argument("--video", action="store_true", help="render an MP4 (needs MUJOCO_GL=egl)")
+    r.add_argument("--no-plots", action="store_true", help="skip the run's plots")
+    r.add_argument("--quiet", action="store_true")
+
+    s = sub.add_parser("scenarios", help="named scenarios and every settable key")
+    s.add_argument("robot", nargs="?", choices=ROBOT_NAMES)
+
+    w = sub.add_parser("sweep", help="run a grid of cells from a TOML spec")
+    w.add_argument("spec", type=Path)
+    w.add_argument("--executor", choices=("local", "ray"), default="local")
+    w.add_argument("--workers", type=int, default=None)
+    w.add_argument("--address", default=None, help="Ray cluster address (executor ray)")
+    w.add_argument("--out", type=Path, default=None)
+    w.add_argument("--quiet", action="store_true")
+
+    rep = sub.add_parser("report", help="plots and a Markdown report from a run or sweep folder")
+    rep.add_argument("path", type=Path)
+
+    b = sub.add_parser("bench", help="performance figures (SPEC 6)")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--quick", action="store_true", help="fewer repeats (for smoke tests)")
+
+    d = sub.add_parser("demo", help="the main job: baseline vs residual, written to runs/")
+    d.add_argument("--out", type=Path, default=None)
+    d.add_argument("--duration", type=float, default=None)
+    d.add_argument("--no-video", action="store_true")
+    return p
+
+
+def _cmd_run(args) -> int:
+    from resadapt.experiments.artifacts import dumps
+    from resadapt.experiments.config import parse_set_arguments
+    from resadapt.experiments.run import RunRequest, default_run_dir, execute, resolve, save_run
+
+    request = RunRequest(
+        robot=args.robot,
+        controller=args.controller,
+        scenario=args.scenario,
+        overrides=parse_set_arguments(args.sets),
+        duration_s=args.duration,
+        seed=args.seed,
+    )
+    _, scenario, _, _ = resolve(request)  # validate before any work
+    out_dir = args.out or default_run_dir(request, scenario.name)
+    outcome = execute(request)
+    save_run(outcome, request, out_dir)
+    if not args.no_plots:
+        from resadapt.experiments.plots import plot_run
+
+        plot_run(out_dir, outcome.series, outcome.summary)
+    if args.video:
+        from resadapt.experiments.video import render_run_video
+
+        message = render_run_video(request, out_dir)
+        if message and not args.quiet:
+            print(message, file=sys.stderr)
+    s = outcome.summary
+    if not args.quiet or not args.json:
+        status = f"FELL at {s['survived_s']:.2f} s ({s['fall_reason']})" if s["fell"] else "walked"
+        if args.robot == "arm":
+            status = "diverged" if s["fell"] else "tracked"
+        metrics = ", ".join(f"{k}={v}" for k, v in s["metrics"].items())
+        print(f"{s['robot']} {s['controller']} {s['scenario']}: {status} "
+              f"{s['survived_s']:.2f}/{s['duration_s']:.2f} s; {metrics}; "
+              f"rtf {s['timing']['realtime_factor']}; -> {out_dir}")
+    if args.json:
+        print(dumps(s))
+    return 0
+
+
+def _cmd_scenarios(args) -> int:
+    from resadapt.experiments.config import leaf_keys, settable_keys
+    from resadapt.robots import ROBOT_NAMES, get_robot
+
+    names = [args.robot] if args.robot else list(ROBOT_NAMES)
+    for name in names:
+        spec = get_robot(name)
+        print(f"{name}: {spec.description}")
+        print("  scenarios:")
+        for sc in spec.scenarios.values():
+            default = " (default)" if sc.name == spec.default_scenario else ""
+            sets = " ".join(f"{k}={v}" for k, v in sc.overrides.items())
+            print(f"    {sc.name:<26}{sc.description}{default}" + (f"  [{sets}]" if sets else ""))
+        print("  keys (--set KEY=VALUE):")
+        config = spec.default_config()
+        leaves = {k: (v, h) for k, v, h in leaf_keys(config)}
+        for key in settable_keys(config):
+            value, help_text = leaves.get(key, ("(group: sets all)", ""))
+            print(f"    {key:<32}{value!s:<22}{help_text}")
+        print()
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from resadapt.experiments.sweep import run_sweep_command
+
+    return run_sweep_command(args)
+
+
+def _cmd_report(args) -> int:
+    from resadapt.experiments.report import report_command
+
+    return report_command(args.path)
+
+
+def _cmd_bench(args) -> int:
+    from resadapt.experiments.bench import bench_command
+
+    return bench_command(json_output=args.json, quick=args.quick)
+
+
+def _cmd_demo(args) -> int:
+    from resadapt.experiments.demo import demo_command
+
+    return demo_command(args)
+
+
+COMMANDS = {
+    "run": _cmd_run,
+    "scenarios": _cmd_scenarios,
+    "sweep": _cmd_sweep,
+    "report": _cmd_report,
+    "bench": _cmd_bench,
+    "demo": _cmd_demo,
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except ResadaptError as exc:
+        print(f"resadapt: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("resadapt: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Configuration, runs, sweeps, metrics, reports, plots and videos."""

@@ -1,0 +1,128 @@
+"""One run: resolve the config, build the robot, run the loop, summarise, write the folder.
+
+The summary is the one-line answer of SPEC 4: did the robot walk, and how well.
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from resadapt.errors import UnknownChoiceError
+from resadapt.experiments.artifacts import write_json, write_series
+from resadapt.experiments.config import apply_overrides, to_dict
+from resadapt.robots import CONTROLLERS, get_robot
+from resadapt.sim.loop import LoopResult, run_loop
+
+
+@dataclass(frozen=True)
+class RunRequest:
+    robot: str
+    controller: str = "residual"
+    scenario: str | None = None
+    overrides: dict[str, Any] = field(default_factory=dict)
+    duration_s: float | None = None
+    seed: int = 0
+
+
+@dataclass
+class RunOutcome:
+    summary: dict[str, Any]
+    series: dict[str, np.ndarray]
+    config: Any
+    robot: Any
+    loop: LoopResult
+
+
+def resolve(request: RunRequest):
+    """(spec, scenario, config, duration) for ``request``; raises on any bad name or value."""
+    spec = get_robot(request.robot)
+    if request.controller not in CONTROLLERS:
+        raise UnknownChoiceError("controller", request.controller, CONTROLLERS)
+    scenario = spec.scenario(request.scenario)
+    merged = {**scenario.overrides, **request.overrides}
+    config = apply_overrides(spec.default_config(), merged)
+    duration = request.duration_s
+    if duration is None:
+        duration = scenario.duration_s or spec.default_duration_s
+    if not (duration > 0 and math.isfinite(duration)):
+        from resadapt.errors import ConfigError
+
+        raise ConfigError(f"bad duration {duration!r}; expected a positive number of seconds")
+    return spec, scenario, config, float(duration)
+
+
+def execute(request: RunRequest, on_step=None) -> RunOutcome:
+    """Run ``request`` in memory (nothing written)."""
+    spec, scenario, config, duration = resolve(request)
+    robot = spec.build(config, request.controller, request.seed)
+    loop = run_loop(robot, duration, on_step=on_step)
+    metrics = robot.metrics(loop.series)
+    steps_us = loop.control_step_us
+    summary = {
+        "robot": spec.name,
+        "controller": request.controller,
+        "scenario": scenario.name,
+        "overrides": dict(request.overrides),
+        "seed": request.seed,
+        "duration_s": duration,
+        "survived_s": round(loop.survived_s, 6),
+        "fell": loop.fell,
+        "fall_reason": loop.fall_reason,
+        "metrics": {k: _round(v) for k, v in metrics.items()},
+        "timing": {
+            "wall_s": round(loop.wall_s, 4),
+            "realtime_factor": round(loop.realtime_factor, 3),
+            "control_step_us_median": round(float(np.median(steps_us)), 2) if steps_us.size else None,
+            "control_step_us_p99": round(float(np.percentile(steps_us, 99)), 2) if steps_us.size else None,
+        },
+        "qp_failures": int(robot.qp_failures),
+        "rejected_samples": int(robot.rejected_samples),
+    }
+    return RunOutcome(summary, loop.series, config, robot, loop)
+
+
+def _round(value: Any) -> Any:
+    if isinstance(value, float) and math.isfinite(value):
+        return float(f"{value:.6g}")
+    return value
+
+
+def default_run_dir(request: RunRequest, scenario_name: str, root: Path = Path("runs")) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = root / f"{request.robot}-{request.controller}-{scenario_name}-s{request.seed}-{stamp}"
+    path, i = base, 1
+    while path.exists():
+        path, i = Path(f"{base}-{i}"), i + 1
+    return path
+
+
+def save_run(outcome: RunOutcome, request: RunRequest, out_dir: Path) -> Path:
+    """Write config.json, series.npz and summary.json (each atomically) into ``out_dir``.
+
+    summary.json is written last: its presence marks a complete run folder.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(
+        out_dir / "config.json",
+        {
+            "robot": request.robot,
+            "controller": request.controller,
+            "scenario": outcome.summary["scenario"],
+            "overrides": dict(request.overrides),
+            "seed": request.seed,
+            "duration_s": outcome.summary["duration_s"],
+            "config": to_dict(outcome.config),
+            "python": platform.python_version(),
+        },
+    )
+    write_series(out_dir / "series.npz", outcome.series)
+    write_json(out_dir / "summary.json", outcome.summary)
+    return out_dir

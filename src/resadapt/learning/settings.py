@@ -1,0 +1,22 @@
+"""Learner settings shared by every robot's config (``learner.*`` keys)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """How the residual is learned. ``window`` is the paper's k (100 in both applications)."""
+
+    method: Literal["window", "rls"] = field(
+        default="window", metadata={"help": "window: sliding-window ridge (paper); rls: RLS"}
+    )
+    window: int = field(default=100, metadata={"help": "samples in the sliding window (k)"})
+    ridge: float = field(default=1e-3, metadata={"help": "ridge strength on the weight"})
+    regularize_bias: bool = field(default=False, metadata={"help": "also shrink the bias"})
+    min_samples: int = field(
+        default=0, metadata={"help": "samples before the residual is used; 0 = window"}
+    )
+    forgetting: float = field(default=0.99, metadata={"help": "RLS forgetting factor"})

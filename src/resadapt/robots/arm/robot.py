@@ -1,0 +1,103 @@
+"""The arm as a :class:`resadapt.sim.loop.Robot`: plant, sensing, controller, learning."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from resadapt.control.mujoco_nominal import MujocoJointSpaceModel
+from resadapt.learning import ResidualModel, make_learner
+from resadapt.robots.arm.constants import CONTROL_PERIOD_S, PHYSICS_TIMESTEP_S
+from resadapt.robots.arm.controller import ComputedTorqueController
+from resadapt.robots.arm.model import build_model
+from resadapt.robots.arm.scenarios import ArmConfig
+
+
+class ArmRobot:
+    control_period_s = CONTROL_PERIOD_S
+    camera_body = "link1"
+
+    def __init__(self, config: ArmConfig, controller: str, seed: int):
+        self.config = config
+        self.model = build_model(config.payload.mass, config.mass_scale)
+        self.data = mujoco.MjData(self.model)
+        self.nominal = MujocoJointSpaceModel(build_model(0.0, 1.0))
+        self.residual = None
+        if controller == "residual":
+            self.residual = ResidualModel(2, 2, make_learner(config.learner, 2, 2))
+        self.controller = ComputedTorqueController(
+            self.nominal, config.kp, config.kd, config.torque_limit, self.residual
+        )
+        self.rng = np.random.default_rng(seed)
+        self._substeps = max(1, round(CONTROL_PERIOD_S / PHYSICS_TIMESTEP_S))
+        ref = config.reference
+        self._c = np.array(ref.center_rad, float)
+        self._amp = np.array(ref.amplitude_rad, float)
+        self._w = 2 * math.pi * np.array(ref.frequency_hz, float)
+        q0, qd0, _ = self.reference(0.0)
+        self.data.qpos[:] = q0
+        self.data.qvel[:] = qd0
+        mujoco.mj_forward(self.model, self.data)
+        self.qp_failures = 0
+        self._prev = None  # (u, qd, a_bar, b_bar) of the last step, for its label
+        self._rec: dict = {}
+
+    @property
+    def rejected_samples(self) -> int:
+        return 0 if self.residual is None else self.residual.rejected_samples
+
+    def reference(self, t: float):
+        s, c = np.sin(self._w * t), np.cos(self._w * t)
+        return self._c + self._amp * s, self._amp * self._w * c, -self._amp * self._w**2 * s
+
+    def control(self) -> None:
+        t = self.data.time
+        q = self.data.qpos.copy()
+        qd = self.data.qvel.copy()
+        if self.config.sensor_noise > 0:
+            qd = qd + self.rng.normal(0.0, self.config.sensor_noise, 2)
+        if self.residual is not None and self._prev is not None:
+            u_prev, qd_prev, a_prev, b_prev = self._prev
+            qdd_measured = (qd - qd_prev) / self.control_period_s
+            self.residual.learn(u_prev, qdd_measured, a_prev, b_prev)
+        q_ref, qd_ref, qdd_ref = self.reference(t)
+        u = self.controller.torque(q, qd, q_ref, qd_ref, qdd_ref)
+        self.data.ctrl[:] = u
+        self._prev = (u, qd, self.controller.a_bar, self.controller.b_bar)
+        w = self.residual.weight if self.residual is not None else np.zeros((2, 2))
+        bias = self.residual.bias if self.residual is not None else np.zeros(2)
+        self._rec = {
+            "t": t,
+            "q": q,
+            "q_ref": q_ref,
+            "tracking_error": q - q_ref,
+            "torque": u,
+            "residual_weight_norm": float(np.linalg.norm(w)),
+            "residual_bias_norm": float(np.linalg.norm(bias)),
+        }
+
+    def record(self) -> dict:
+        return self._rec
+
+    def advance(self) -> None:
+        for _ in range(self._substeps):
+            mujoco.mj_step(self.model, self.data)
+
+    def fall_reason(self) -> str | None:
+        if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+            return "state diverged (non-finite)"
+        return None
+
+    def metrics(self, series: dict[str, np.ndarray]) -> dict[str, float]:
+        err = series["tracking_error"]
+        tau = series["torque"]
+        return {
+            "rms_tracking_error": float(np.sqrt(np.mean(err**2))) if err.size else math.nan,
+            "rms_torque": float(np.sqrt(np.mean(tau**2))) if tau.size else math.nan,
+        }
+
+
+def build(config: ArmConfig, controller: str, seed: int) -> ArmRobot:
+    return ArmRobot(config, controller, seed)

@@ -1,0 +1,54 @@
+"""The arm's config and named scenarios."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from resadapt.errors import ConfigError
+from resadapt.learning.settings import LearnerConfig
+from resadapt.robots.spec import Scenario
+
+
+@dataclass(frozen=True)
+class PayloadConfig:
+    SCALAR_FIELD = "mass"
+    mass: float = field(default=0.0, metadata={"help": "payload at the tip of link 2 [kg]"})
+
+    @staticmethod
+    def validate_mass(value: float, key: str) -> None:
+        if not (0.0 <= value < math.inf):
+            raise ConfigError(f"bad value {value!r} for {key}; expected a finite mass >= 0 kg")
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    center_rad: tuple[float, ...] = field(default=(-0.8, 1.2), metadata={"help": "[rad]"})
+    amplitude_rad: tuple[float, ...] = field(default=(0.6, 0.8), metadata={"help": "[rad]"})
+    frequency_hz: tuple[float, ...] = field(default=(0.5, 0.7), metadata={"help": "[Hz]"})
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    payload: PayloadConfig = field(default_factory=PayloadConfig)
+    mass_scale: float = field(default=1.0, metadata={"help": "plant link masses x this"})
+    torque_limit: float = field(default=math.inf, metadata={"help": "|u| bound [N m]"})
+    kp: float = field(default=100.0, metadata={"help": "PD stiffness [1/s^2]"})
+    kd: float = field(default=20.0, metadata={"help": "PD damping [1/s]"})
+    sensor_noise: float = field(default=0.0, metadata={"help": "joint velocity noise std [rad/s]"})
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
+
+
+def default_config() -> ArmConfig:
+    return ArmConfig()
+
+
+SCENARIOS = {
+    s.name: s
+    for s in (
+        Scenario("nominal", "the plant is the nominal model"),
+        Scenario("payload", "2 kg unknown payload on the ~1 kg end link", {"payload.mass": "2"}),
+        Scenario("heavy-links", "every link twice as heavy as modelled", {"mass_scale": "2"}),
+    )
+}

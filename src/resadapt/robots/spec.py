@@ -1,0 +1,45 @@
+"""What every robot package provides to the run machinery."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from resadapt.errors import UnknownChoiceError
+
+CONTROLLERS = ("nominal", "residual")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named plant/command setting: overrides applied on top of the robot's default config."""
+
+    name: str
+    description: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    duration_s: float | None = None  # default run length for this scenario, if it has one
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A robot the command line can run.
+
+    ``build(config, controller, seed)`` returns an object implementing
+    :class:`resadapt.sim.loop.Robot` for ``controller`` in :data:`CONTROLLERS`.
+    """
+
+    name: str
+    description: str
+    default_config: Callable[[], Any]
+    scenarios: Mapping[str, Scenario]
+    default_scenario: str
+    default_duration_s: float
+    build: Callable[[Any, str, int], Any]
+    metric_names: tuple[str, ...] = ()
+
+    def scenario(self, name: str | None) -> Scenario:
+        name = name or self.default_scenario
+        if name not in self.scenarios:
+            raise UnknownChoiceError(f"{self.name} scenario", name, self.scenarios)
+        return self.scenarios[name]

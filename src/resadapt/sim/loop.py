@@ -1,0 +1,110 @@
+"""The simulation loop shared by every robot.
+
+A robot (plant + estimator + controller) implements :class:`Robot`. The loop calls, every
+control period::
+
+    robot.control()        # sense, estimate, learn from the last step, compute and apply torques
+    record = robot.record() # this step's channels (small arrays / floats)
+    robot.advance()        # integrate the physics over one control period
+    robot.fall_reason()    # None, or why the robot fell (the run stops there)
+
+and times ``control()`` alone, which is the figure a real robot's loop budget cares about.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+class Robot(Protocol):
+    control_period_s: float
+    qp_failures: int
+    rejected_samples: int
+
+    def control(self) -> None: ...
+
+    def record(self) -> dict[str, np.ndarray | float]: ...
+
+    def advance(self) -> None: ...
+
+    def fall_reason(self) -> str | None: ...
+
+    def metrics(self, series: dict[str, np.ndarray]) -> dict[str, float]: ...
+
+
+class Recorder:
+    """Preallocated time series: ``append`` a dict of equal-shaped entries each step."""
+
+    def __init__(self, capacity: int):
+        self.capacity = capacity
+        self.n = 0
+        self._data: dict[str, np.ndarray] = {}
+
+    def append(self, record: dict[str, np.ndarray | float]) -> None:
+        if self.n == 0:
+            for key, value in record.items():
+                arr = np.asarray(value, dtype=float)
+                self._data[key] = np.full((self.capacity, *arr.shape), np.nan)
+        for key, value in record.items():
+            self._data[key][self.n] = value
+        self.n += 1
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: v[: self.n].copy() for k, v in self._data.items()}
+
+
+@dataclass
+class LoopResult:
+    series: dict[str, np.ndarray]
+    n_steps: int
+    survived_s: float
+    fell: bool
+    fall_reason: str | None
+    wall_s: float
+    control_step_us: np.ndarray
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.survived_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def run_loop(
+    robot: Robot,
+    duration_s: float,
+    on_step: Callable[[int], None] | None = None,
+) -> LoopResult:
+    """Run ``robot`` for ``duration_s`` of simulated time, or until it falls."""
+    n_total = int(round(duration_s / robot.control_period_s))
+    recorder = Recorder(n_total)
+    step_us = np.empty(n_total)
+    reason: str | None = None
+    clock = time.perf_counter
+    start = clock()
+    i = 0
+    for i in range(n_total):
+        t0 = clock()
+        robot.control()
+        step_us[i] = (clock() - t0) * 1e6
+        recorder.append(robot.record())
+        robot.advance()
+        reason = robot.fall_reason()
+        if on_step is not None:
+            on_step(i)
+        if reason is not None:
+            break
+    n_done = i + 1 if n_total else 0
+    wall = clock() - start
+    return LoopResult(
+        series=recorder.arrays(),
+        n_steps=n_done,
+        survived_s=n_done * robot.control_period_s,
+        fell=reason is not None,
+        fall_reason=reason,
+        wall_s=wall,
+        control_step_us=step_us[:n_done],
+    )
