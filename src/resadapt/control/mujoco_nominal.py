@@ -35,7 +35,7 @@ class MujocoJointSpaceModel:
         d.qvel[:] = qd
         mujoco.mj_fwdPosition(self.model, d)
         mujoco.mj_fwdVelocity(self.model, d)
-        mujoco.mj_fullM(self.model, self._M, d.qM)
+        mujoco.mj_fullM(self.model, d, self._M)
         m_inv = np.linalg.inv(self._M)
         passive = d.qfrc_passive
         return m_inv @ self._B, m_inv @ (passive - d.qfrc_bias)

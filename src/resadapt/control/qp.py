@@ -74,42 +74,43 @@ class QPResult:
     extras: dict = field(default_factory=dict)
 
 
-def _stack_daqp(qp: QuadraticProgram):
-    n = qp.n_variables
-    big = 1e30
-    lb = np.full(n, -big) if qp.lb is None else np.where(np.isfinite(qp.lb), qp.lb, -big)
-    ub = np.full(n, big) if qp.ub is None else np.where(np.isfinite(qp.ub), qp.ub, big)
-    if qp.A is None:
-        return np.zeros((0, n)), ub, lb
-    m = qp.A.shape[0]
-    lo = np.full(m, -big) if qp.lower is None else np.where(np.isfinite(qp.lower), qp.lower, -big)
-    up = np.full(m, big) if qp.upper is None else np.where(np.isfinite(qp.upper), qp.upper, big)
-    return qp.A, np.concatenate([ub, up]), np.concatenate([lb, lo])
+_EMPTY_ROWS: dict[int, np.ndarray] = {}
 
 
 def _solve_daqp(qp: QuadraticProgram) -> QPResult:
+    """DAQP with as little Python around it as possible (it costs ~4 us on our QPs).
+
+    DAQP treats +-inf bounds as absent, and takes simple bounds as the first n entries of its
+    bound vectors; rows with lower == upper are passed as equalities (sense 5).
+    """
     import daqp
 
-    A, bu, bl = _stack_daqp(qp)
-    n_simple = qp.n_variables
-    sense = np.zeros(bu.shape[0], dtype=np.int32)
-    if qp.A is not None and qp.lower is not None and qp.upper is not None:
-        eq = np.isclose(qp.lower, qp.upper, rtol=0.0, atol=1e-12)
-        sense[n_simple:][eq] = 5
+    n = qp.g.shape[0]
+    lb = qp.lb if qp.lb is not None else np.full(n, -np.inf)
+    ub = qp.ub if qp.ub is not None else np.full(n, np.inf)
+    if qp.A is None:
+        A = _EMPTY_ROWS.get(n)
+        if A is None:
+            A = _EMPTY_ROWS[n] = np.zeros((0, n))
+        bu, bl = ub, lb
+        sense = np.zeros(n, dtype=np.int32)
+    else:
+        A = qp.A
+        m = A.shape[0]
+        lower = qp.lower if qp.lower is not None else np.full(m, -np.inf)
+        upper = qp.upper if qp.upper is not None else np.full(m, np.inf)
+        bu = np.concatenate((ub, upper))
+        bl = np.concatenate((lb, lower))
+        sense = np.zeros(n + m, dtype=np.int32)
+        if qp.lower is not None and qp.upper is not None:
+            sense[n:][lower == upper] = 5
     t0 = time.perf_counter()
-    x, _fval, exitflag, info = daqp.solve(
-        np.ascontiguousarray(qp.H, dtype=float),
-        np.ascontiguousarray(qp.g, dtype=float),
-        np.ascontiguousarray(A, dtype=float),
-        np.ascontiguousarray(bu, dtype=float),
-        np.ascontiguousarray(bl, dtype=float),
-        sense,
-    )
+    x, _fval, exitflag, info = daqp.solve(qp.H, qp.g, A, bu, bl, sense)
     dt = time.perf_counter() - t0
     found = exitflag == 1 or exitflag == 2
     if found and not np.all(np.isfinite(x)):
         found = False
-    return QPResult(found, np.asarray(x) if found else None, dt, f"daqp exitflag {exitflag}",
+    return QPResult(found, x if found else None, dt, f"daqp exitflag {exitflag}",
                     int(info.get("iterations", 0)) if isinstance(info, dict) else 0)
 
 

@@ -1,22 +1,65 @@
-"""Plots of one run's time series (matplotlib, imported here only, Agg backend)."""
+"""Plots of runs and sweeps (matplotlib, imported here only, Agg backend; PNG and PDF).
+
+- :func:`plot_run`: one run's time series: tracking errors, torques, learned residual parameter
+  norms, payload when present.
+- :func:`plot_comparison`: several runs of the same robot overlaid (the demo's baseline vs
+  residual).
+- :func:`plot_sweep_curves`: a metric against one swept numeric key, one line per group (e.g.
+  controller), mean over seeds with a min/max band.
+- :func:`plot_sweep_bars`: the same for sweeps without a numeric key (scenarios x controllers).
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-# Channels worth a panel, per robot, in order; others are left to `resadapt report`.
-RUN_PANELS = {
-    "arm": ("tracking_error", "torque", "residual_weight_norm", "residual_bias_norm"),
-    "biped": ("y", "torque", "V", "torso_pitch", "residual_weight_norm", "residual_bias_norm"),
-    "quadruped": ("vx", "height", "torque", "payload_mass", "residual_weight_norm",
-                  "residual_bias_norm"),
+
+@dataclass(frozen=True)
+class Panel:
+    """One axis of a time-series figure: ``channels`` plotted against time."""
+
+    label: str
+    channels: tuple[str, ...]
+    unit: str
+    reduce: str = "norm"  # how a multi-dimensional channel becomes one line in comparisons
+
+
+RESIDUAL = Panel("residual |W|, |b|", ("residual_weight_norm", "residual_bias_norm"), "-")
+PAYLOAD = Panel("payload", ("payload_mass",), "kg", "first")
+TORQUE = Panel("torque", ("torque",), "N m", "maxabs")
+
+# Panels per robot, in order; a panel whose channels are absent is skipped.
+RUN_PANELS: dict[str, tuple[Panel, ...]] = {
+    "arm": (
+        Panel("tracking error", ("tracking_error",), "rad"),
+        TORQUE, RESIDUAL, PAYLOAD,
+    ),
+    "biped": (
+        Panel("output error y", ("y",), "rad"),
+        TORQUE,
+        Panel("CLF V", ("V",), "-", "first"),
+        Panel("torso pitch", ("torso_pitch",), "rad", "first"),
+        RESIDUAL, PAYLOAD,
+    ),
+    "quadruped": (
+        Panel("forward speed", ("vx", "vx_cmd"), "m/s", "first"),
+        Panel("trunk height", ("height", "height_cmd"), "m", "first"),
+        Panel("roll, pitch", ("roll", "pitch"), "rad", "first"),
+        TORQUE, PAYLOAD, RESIDUAL,
+    ),
 }
 
 UNITS = {
     "tracking_error": "rad", "torque": "N m", "y": "rad", "V": "-", "torso_pitch": "rad",
-    "vx": "m/s", "height": "m", "payload_mass": "kg",
+    "vx": "m/s", "height": "m", "payload_mass": "kg", "survived_s": "s",
+    "rms_tracking_error": "rad", "rms_torque": "N m", "rms_output_error": "rad",
+    "peak_torque": "N m", "mean_forward_speed": "m/s", "mean_abs_vx_error": "m/s",
+    "mean_abs_height_error": "m", "torque_saturation_fraction": "-",
 }
 
 
@@ -31,29 +74,195 @@ def _pyplot():
     return plt
 
 
-def plot_run(out_dir: Path, series: dict[str, np.ndarray], summary: dict) -> Path | None:
-    """Write ``timeseries.png`` into ``out_dir``; returns its path (None if nothing to plot)."""
-    panels = [c for c in RUN_PANELS.get(summary.get("robot"), ()) if c in series]
-    if not panels or "t" not in series or series["t"].size == 0:
+def _save(fig, out_dir: Path, stem: str) -> Path:
+    """Save ``stem``.png and ``stem``.pdf; returns the PNG path."""
+    out_dir = Path(out_dir)
+    png = out_dir / f"{stem}.png"
+    fig.savefig(png, dpi=110)
+    fig.savefig(out_dir / f"{stem}.pdf")
+    _pyplot().close(fig)
+    return png
+
+
+def panels_for(robot: str | None, series: Mapping[str, np.ndarray]) -> list[Panel]:
+    """The robot's panels present in ``series``; unknown robots get one panel per channel."""
+    known = RUN_PANELS.get(robot or "")
+    if known is None:
+        names = [k for k in series if k != "t" and not k.endswith("_cmd")]
+        known = tuple(Panel(k, (k,), UNITS.get(k, "-")) for k in names)
+    out = []
+    for panel in known:
+        present = tuple(c for c in panel.channels if c in series)
+        if present:
+            out.append(Panel(panel.label, present, panel.unit, panel.reduce))
+    return out
+
+
+def _status(summary: Mapping) -> str:
+    if summary.get("fell"):
+        return f"fell at {float(summary.get('survived_s', math.nan)):.2f} s"
+    return "ok"
+
+
+def plot_run(out_dir: Path, series: dict[str, np.ndarray], summary: dict,
+             stem: str = "timeseries") -> Path | None:
+    """Write ``timeseries.png`` and ``.pdf`` into ``out_dir``; None if nothing to plot."""
+    if "t" not in series or series["t"].size == 0:
+        return None
+    panels = panels_for(summary.get("robot"), series)
+    if not panels:
         return None
     plt = _pyplot()
     t = series["t"]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 1.9 * len(panels)), sharex=True)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 1.8 * len(panels) + 0.6), sharex=True)
     axes = np.atleast_1d(axes)
-    for ax, name in zip(axes, panels):
-        values = series[name].reshape(len(t), -1)
-        ax.plot(t, values, lw=0.8)
-        cmd = name + "_cmd"
-        if cmd in series:
-            ax.plot(t, series[cmd], "k--", lw=0.8, label="command")
-        ax.set_ylabel(f"{name}\n[{UNITS.get(name, '-')}]", fontsize=8)
+    for ax, panel in zip(axes, panels, strict=False):
+        for name in panel.channels:
+            values = series[name].reshape(len(t), -1)
+            if name.endswith("_cmd"):
+                ax.plot(t, values, "k--", lw=0.8, label="command")
+            else:
+                labels = [name] if values.shape[1] == 1 else [f"{name}[{i}]"
+                                                              for i in range(values.shape[1])]
+                lines = ax.plot(t, values, lw=0.8)
+                if len(panel.channels) > 1 and values.shape[1] == 1:
+                    lines[0].set_label(labels[0])
+        if len(panel.channels) > 1:
+            ax.legend(fontsize=7, loc="upper right")
+        ax.set_ylabel(f"{panel.label}\n[{panel.unit}]", fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    status = "fell" if summary.get("fell") else "ok"
     fig.suptitle(f"{summary.get('robot')} {summary.get('controller')} "
-                 f"{summary.get('scenario')} ({status})", fontsize=10)
+                 f"{summary.get('scenario')} ({_status(summary)})", fontsize=10)
     fig.tight_layout()
-    path = Path(out_dir) / "timeseries.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out_dir, stem)
+
+
+def _reduced(values: np.ndarray, how: str) -> np.ndarray:
+    values = values.reshape(len(values), -1)
+    if values.shape[1] == 1 or how == "first":
+        return values[:, 0]
+    if how == "maxabs":
+        return np.max(np.abs(values), axis=1)
+    return np.linalg.norm(values, axis=1)
+
+
+def plot_comparison(out_dir: Path, runs: Sequence[tuple[str, dict, dict]],
+                    stem: str = "comparison") -> Path | None:
+    """Overlay ``(label, series, summary)`` runs of one robot; a run's fall is marked x."""
+    runs = [r for r in runs if "t" in r[1] and r[1]["t"].size]
+    if not runs:
+        return None
+    robot = runs[0][2].get("robot")
+    panels = panels_for(robot, runs[0][1])
+    if not panels:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 1.8 * len(panels) + 0.6), sharex=True)
+    axes = np.atleast_1d(axes)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (label, series, summary) in enumerate(runs):
+        color = colors[k % len(colors)]
+        t = series["t"]
+        for ax, panel in zip(axes, panels, strict=False):
+            measured = [c for c in panel.channels if not c.endswith("_cmd")]
+            for name in panel.channels:
+                if name not in series:
+                    continue
+                y = _reduced(series[name], panel.reduce)
+                if name.endswith("_cmd"):
+                    if k == 0:
+                        ax.plot(t, y, "k--", lw=0.8, label="command")
+                    continue
+                style = ("-", ":", "-.", "--")[measured.index(name) % 4]
+                ax.plot(t, y, style, lw=0.9, color=color,
+                        label=f"{label}: {name}" if len(measured) > 1 else label)
+                if summary.get("fell") and y.size:
+                    ax.plot(t[-1], y[-1], "x", color=color, ms=8, mew=2)
+    for i, (ax, panel) in enumerate(zip(axes, panels, strict=False)):
+        how = {"norm": " (norm)", "maxabs": " (max |.|)"}.get(panel.reduce, "")
+        ax.set_ylabel(f"{panel.label}{how}\n[{panel.unit}]", fontsize=8)
+        ax.grid(alpha=0.3)
+        if i == 0 or len(panel.channels) > 1:
+            ax.legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("time [s]")
+    s0 = runs[0][2]
+    verdicts = ", ".join(f"{label} {_status(s)}" for label, _, s in runs)
+    fig.suptitle(f"{robot} {s0.get('scenario')}: {verdicts}", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_dir, stem)
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One line of a sweep plot: x values and per-x mean, min and max over seeds."""
+
+    label: str
+    x: np.ndarray
+    mean: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+
+
+def plot_sweep_curves(out_dir: Path, key: str, metrics: Sequence[str],
+                      curves_by_metric: Mapping[str, Sequence[Curve]], title: str,
+                      stem: str) -> Path | None:
+    """One panel per metric against ``key``; mean with a min/max band for each curve."""
+    metrics = [m for m in metrics if curves_by_metric.get(m)]
+    if not metrics:
+        return None
+    plt = _pyplot()
+    ncols = 2 if len(metrics) > 1 else 1
+    nrows = math.ceil(len(metrics) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.2 * nrows), squeeze=False)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, metric in zip(axes.flat, metrics, strict=False):
+        for k, curve in enumerate(curves_by_metric[metric]):
+            color = colors[k % len(colors)]
+            ax.plot(curve.x, curve.mean, "o-", color=color, lw=1.2, ms=3, label=curve.label)
+            if np.any(curve.high > curve.low):
+                ax.fill_between(curve.x, curve.low, curve.high, color=color, alpha=0.2, lw=0)
+        ax.set_xlabel(key)
+        ax.set_ylabel(f"{metric} [{UNITS.get(metric, '-')}]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.set_visible(False)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_dir, stem)
+
+
+def plot_sweep_bars(out_dir: Path, groups: Sequence[str], series_labels: Sequence[str],
+                    metrics: Sequence[str],
+                    values: Mapping[str, Mapping[tuple[str, str], tuple[float, float, float]]],
+                    title: str, stem: str = "sweep_bars") -> Path | None:
+    """Grouped bars: ``values[metric][(group, series_label)] = (mean, min, max)``."""
+    metrics = [m for m in metrics if values.get(m)]
+    if not metrics or not groups:
+        return None
+    plt = _pyplot()
+    ncols = 2 if len(metrics) > 1 else 1
+    nrows = math.ceil(len(metrics) / ncols)
+    width_in = max(5.2, 0.9 * len(groups) * max(1, len(series_labels)) / 2 + 2)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width_in * ncols, 3.3 * nrows),
+                             squeeze=False)
+    x = np.arange(len(groups))
+    bar_w = 0.8 / max(1, len(series_labels))
+    for ax, metric in zip(axes.flat, metrics, strict=False):
+        for k, label in enumerate(series_labels):
+            stats = [values[metric].get((g, label), (math.nan,) * 3) for g in groups]
+            mean = np.array([s[0] for s in stats], float)
+            err = np.array([[s[0] - s[1] for s in stats], [s[2] - s[0] for s in stats]], float)
+            ax.bar(x + (k - (len(series_labels) - 1) / 2) * bar_w, mean, bar_w, label=label,
+                   yerr=np.nan_to_num(err), capsize=2)
+        ax.set_xticks(x, groups, rotation=20 if len(groups) > 3 else 0, fontsize=8, ha="right"
+                      if len(groups) > 3 else "center")
+        ax.set_ylabel(f"{metric} [{UNITS.get(metric, '-')}]")
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.set_visible(False)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_dir, stem)

@@ -58,10 +58,16 @@ def resolve(request: RunRequest):
     return spec, scenario, config, float(duration)
 
 
-def execute(request: RunRequest, on_step=None) -> RunOutcome:
-    """Run ``request`` in memory (nothing written)."""
+def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
+    """Run ``request`` in memory (nothing written).
+
+    ``on_step(i)`` is called after every control step; ``on_build(robot)`` once, with the built
+    robot, before the first step (e.g. to attach a video renderer to ``robot.model``).
+    """
     spec, scenario, config, duration = resolve(request)
     robot = spec.build(config, request.controller, request.seed)
+    if on_build is not None:
+        on_build(robot)
     loop = run_loop(robot, duration, on_step=on_step)
     metrics = robot.metrics(loop.series)
     steps_us = loop.control_step_us

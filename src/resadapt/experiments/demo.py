@@ -1,0 +1,190 @@
+"""``resadapt demo`` (what ``make demo`` runs): the baseline and the method on a plant the
+baseline cannot handle, side by side.
+
+The quadruped trots with a 12 kg payload its nominal model knows nothing about, for 10 s, once
+with the nominal QP controller and once with the online residual. Written to
+``runs/demo-<time>/``: one run folder per controller (``nominal/``, ``residual/``, each with
+its plots, report and video), ``comparison.png``/``.pdf`` overlaying the two, and ``report.md``.
+Prints a short table (controller, walked or fell at t, metrics) and where the report is.
+
+The robot and scenario are the module constants below; the environment variables
+``RESADAPT_DEMO_ROBOT`` / ``RESADAPT_DEMO_SCENARIO`` override them (for development and tests,
+e.g. ``RESADAPT_DEMO_ROBOT=arm RESADAPT_DEMO_SCENARIO=payload``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from resadapt.errors import ResadaptError
+from resadapt.experiments.run import RunRequest, execute, resolve, save_run
+
+DEMO_ROBOT = "quadruped"
+DEMO_SCENARIO = "payload-12kg"
+DEMO_DURATION_S = 10.0
+DEMO_CONTROLLERS = ("nominal", "residual")
+DEMO_SEED = 0
+ENV_ROBOT = "RESADAPT_DEMO_ROBOT"
+ENV_SCENARIO = "RESADAPT_DEMO_SCENARIO"
+
+# (column title, metric key, unit) shown in the printed table, per robot.
+TABLE_METRICS: dict[str, tuple[tuple[str, str, str], ...]] = {
+    "quadruped": (("vx error", "mean_abs_vx_error", "m/s"),
+                  ("height error", "mean_abs_height_error", "m"),
+                  ("peak torque", "peak_torque", "N m")),
+    "biped": (("output error", "rms_output_error", "rad"), ("peak torque", "peak_torque", "N m"),
+              ("speed", "mean_forward_speed", "m/s")),
+    "arm": (("tracking error", "rms_tracking_error", "rad"), ("rms torque", "rms_torque", "N m")),
+}
+
+
+class DemoUnavailableError(ResadaptError, RuntimeError):
+    """The demo's robot cannot be loaded (not implemented yet, or broken)."""
+
+
+@dataclass
+class DemoResult:
+    out_dir: Path
+    robot: str
+    scenario: str
+    summaries: dict[str, dict]  # by controller
+    report: Path
+    video_messages: list[str]
+    wall_s: float
+
+
+def _demo_spec(robot: str):
+    from resadapt.robots import ROBOT_NAMES, get_robot
+
+    if robot not in ROBOT_NAMES:
+        return get_robot(robot)  # UnknownChoiceError with the valid names
+    try:
+        return get_robot(robot)
+    except (ImportError, AttributeError) as exc:
+        raise DemoUnavailableError(
+            f"the demo needs the {robot} robot, which cannot be loaded: "
+            f"{type(exc).__name__}: {exc}"
+        ) from None
+
+
+def default_demo_dir(root: Path = Path("runs")) -> Path:
+    base = root / f"demo-{time.strftime('%Y%m%d-%H%M%S')}"
+    path, i = base, 1
+    while path.exists():
+        path, i = Path(f"{base}-{i}"), i + 1
+    return path
+
+
+def verdict(summary: dict) -> str:
+    if summary["fell"]:
+        return f"fell at {summary['survived_s']:.2f} s"
+    verb = "tracked" if summary["robot"] == "arm" else "walked"
+    return f"{verb} {summary['survived_s']:.2f} s"
+
+
+def summary_table(summaries: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
+    """(header, rows) of the demo's table, as text."""
+    robot = next(iter(summaries.values()))["robot"]
+    cols = TABLE_METRICS.get(robot)
+    if cols is None:
+        keys = list(next(iter(summaries.values()))["metrics"])
+        cols = tuple((k, k, "") for k in keys)
+    header = ["controller", "result"] + [f"{t} [{u}]" if u else t for t, _, u in cols]
+    rows = []
+    for controller, s in summaries.items():
+        values = [s["metrics"].get(key) for _, key, _ in cols]
+        rows.append([controller, verdict(s)] + ["-" if v is None else f"{v:.4g}"
+                                                 for v in values])
+    return header, rows
+
+
+def format_table(header: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)).rstrip()
+                     for r in [header, *rows])
+
+
+def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO_SCENARIO,
+             duration_s: float | None = DEMO_DURATION_S, video: bool = True,
+             log=None) -> DemoResult:
+    """Run the baseline and the residual controller, write plots, videos and the report."""
+    from resadapt.experiments.plots import plot_comparison, plot_run
+    from resadapt.experiments.report import _md_table, report_run
+
+    log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    start = time.monotonic()
+    spec = _demo_spec(robot)
+    requests = {c: RunRequest(robot, c, scenario, {}, duration_s, DEMO_SEED)
+                for c in DEMO_CONTROLLERS}
+    resolved = {c: resolve(r) for c, r in requests.items()}  # validate before any work
+    scenario_obj = resolved[DEMO_CONTROLLERS[0]][1]
+    duration = resolved[DEMO_CONTROLLERS[0]][3]
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    outcomes = {}
+    for controller, request in requests.items():
+        log(f"demo: {robot} {controller} {scenario_obj.name}, {duration:g} s ...")
+        try:
+            outcome = execute(request)
+        except ImportError as exc:  # a robot whose pieces are not all there yet
+            raise DemoUnavailableError(
+                f"the demo's {robot} {controller} controller cannot be built: {exc}") from None
+        run_dir = out_dir / controller
+        save_run(outcome, request, run_dir)
+        plot_run(run_dir, outcome.series, outcome.summary)
+        outcomes[controller] = outcome
+
+    messages: list[str] = []
+    if video:
+        from resadapt.experiments.video import render_run_videos
+
+        order = sorted(DEMO_CONTROLLERS, key=lambda c: c != "residual")  # residual first
+        log(f"demo: rendering {len(order)} videos ...")
+        messages = render_run_videos([(requests[c], out_dir / c) for c in order])
+        for m in messages:
+            log(f"demo: {m}")
+    for controller in DEMO_CONTROLLERS:
+        report_run(out_dir / controller)
+
+    comparison = plot_comparison(
+        out_dir, [(c, o.series, o.summary) for c, o in outcomes.items()])
+    summaries = {c: o.summary for c, o in outcomes.items()}
+    header, rows = summary_table(summaries)
+    md = [f"# Demo: {spec.name}, scenario `{scenario_obj.name}`, {duration:g} s\n",
+          f"{scenario_obj.description}. Same plant, same seed; the nominal controller uses its "
+          "model as is, the residual controller learns the model error online "
+          "(sliding-window ridge, Sun et al. 2021).\n",
+          _md_table(header, rows)]
+    if comparison is not None:
+        md.append(f"![comparison]({comparison.name}) ([PDF]({comparison.stem}.pdf))\n")
+    videos = [c for c in DEMO_CONTROLLERS if (out_dir / c / "video.mp4").exists()]
+    if videos:
+        md.append("Videos: " + ", ".join(f"[{c}]({c}/video.mp4)" for c in videos) + "\n")
+    elif video:
+        md.append("Videos: " + "; ".join(messages) + "\n")
+    md.append("Run folders: " + ", ".join(f"[{c}/]({c}/report.md)" for c in DEMO_CONTROLLERS)
+              + "\n")
+    report = out_dir / "report.md"
+    from resadapt.experiments.artifacts import atomic_write_bytes
+
+    atomic_write_bytes(report, "\n".join(md).encode())
+    return DemoResult(out_dir, spec.name, scenario_obj.name, summaries, report, messages,
+                      time.monotonic() - start)
+
+
+def demo_command(args) -> int:
+    robot = os.environ.get(ENV_ROBOT) or DEMO_ROBOT
+    scenario = os.environ.get(ENV_SCENARIO) or (DEMO_SCENARIO if robot == DEMO_ROBOT else None)
+    duration = args.duration if args.duration is not None else DEMO_DURATION_S
+    out_dir = args.out or default_demo_dir()
+    result = run_demo(out_dir, robot, scenario, duration, video=not args.no_video)
+    header, rows = summary_table(result.summaries)
+    print(f"{result.robot} {result.scenario}, {duration:g} s:")
+    print(format_table(header, rows))
+    print(f"report: {result.report}  ({result.wall_s:.0f} s)")
+    return 0

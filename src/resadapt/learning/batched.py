@@ -1,0 +1,202 @@
+"""N independent sliding-window ridge learners stepped together (sweeps, many robots)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from resadapt.errors import ShapeError
+from resadapt.learning._common import (
+    as_array,
+    load_kernels,
+    min_samples_or_default,
+    positive_float,
+    positive_int,
+)
+from resadapt.learning.window import CHURN_RATIO, PIVOT_RTOL, REBUILD_WINDOWS, SlidingWindowRidge
+
+# robots per cache-resident chunk of the compiled kernel (chunks run in parallel threads)
+CHUNK = 128
+
+
+class BatchedSlidingWindowRidge:
+    """``n_robots`` independent ``SlidingWindowRidge`` learners with a leading robot axis.
+
+    ``learn(u, label)`` takes u (N, m) and label (N, d) and updates every robot whose row is
+    finite (and, if given, whose ``mask`` entry is True); rows with a non-finite entry are
+    refused for that robot alone and counted in its ``n_rejected``. Each robot's parameters
+    equal those of a single ``SlidingWindowRidge`` fed the same rows (bitwise with the numba
+    backend; the numpy backend literally holds N single learners).
+
+    The compiled kernel stores the state robot-last and vectorizes across robots, so a step
+    of N = 1000 robots costs far less than 1000 single steps.
+    """
+
+    def __init__(
+        self,
+        n_robots: int,
+        n_inputs: int,
+        n_outputs: int,
+        window: int = 100,
+        ridge: float = 1e-3,
+        regularize_bias: bool = False,
+        min_samples: int | None = None,
+        backend: str = "auto",
+        rebuild_every: int | None = None,
+    ):
+        self.n_robots = n_robots
+        self.n_inputs = n_inputs
+        self.n_outputs = n_outputs
+        self.window = window
+        self.ridge = ridge
+        self.regularize_bias = regularize_bias
+        self.min_samples = min_samples
+        self.backend = backend
+        self.rebuild_every = rebuild_every
+
+        self._n = positive_int("n_robots", n_robots)
+        self._m = m = positive_int("n_inputs", n_inputs)
+        self._d = d = positive_int("n_outputs", n_outputs)
+        self._k = k = positive_int("window", window, minimum=2)
+        self._lam = positive_float("ridge", ridge)
+        self._lb = self._lam if regularize_bias else 0.0
+        self._min_samples = min_samples_or_default(min_samples, k, maximum=k)
+        self._every = (REBUILD_WINDOWS * k if rebuild_every is None
+                       else positive_int("rebuild_every", rebuild_every))
+        kernels = load_kernels(backend)
+        self.resolved_backend = "numpy" if kernels is None else "numba"
+        if kernels is None:
+            self._singles = [
+                SlidingWindowRidge(m, d, window, ridge, regularize_bias, min_samples,
+                                   backend="numpy", rebuild_every=rebuild_every)
+                for _ in range(self._n)
+            ]
+        else:
+            from resadapt.learning import _kernels_batched
+
+            self._fields = _kernels_batched.STATE_FIELDS
+            self._kernel = _kernels_batched.rows_kernel(m, d)
+            self._allocate()
+        self._all = np.ones(self._n, dtype=np.bool_)
+
+    # ---- state -----------------------------------------------------------------------------
+    def _allocate(self) -> None:
+        n, m, d, k = self._n, self._m, self._d, self._k
+        f = np.zeros
+        self._st = {
+            "u_ring": f((n, k, m)), "label_ring": f((n, k, d)),
+            "mu": f((m, n)), "nu": f((d, n)), "cuu": f((m, m, n)), "cul": f((m, d, n)),
+            "sll": f(n), "churn_u": f(n), "churn_l": f(n),
+            "weight": f((d, m, n)), "bias": f((d, n)),
+            **{key: f(n, dtype=np.int64) for key in ("n", "head", "since", "rejected",
+                                                       "rebuilds")},
+        }
+        work = {
+            "x_old": f((m, n)), "x_new": f((m, n)), "dx": f((m, n)), "dinv": f((m, n)),
+            "y_old": f((d, n)), "y_new": f((d, n)), "dy": f((d, n)), "bias_work": f((d, n)),
+            "gram": f((m, m, n)), "rhs": f((m, d, n)),
+            **{key: f(n) for key in ("c_rem", "i_rem", "c_add", "i_add", "n_eff", "tol")},
+            "solve": f(n, dtype=np.int64),
+        }
+        from resadapt.learning._kernels_batched import WORK_FIELDS
+
+        self._state = tuple(self._st[key] for key in self._fields)
+        self._work = tuple(work[key] for key in WORK_FIELDS)
+        self._accepted = np.zeros(n, dtype=np.bool_)
+
+    # ---- protocol --------------------------------------------------------------------------
+    def learn(self, u, label, mask=None) -> np.ndarray:
+        """One sample per robot; returns the (N,) bool mask of robots that accepted theirs.
+
+        ``mask`` (N,) bool, optional: robots to update this step (others are left alone and
+        not counted as refused).
+        """
+        n, m, d = self._n, self._m, self._d
+        u = as_array(u, (n, m), "u")
+        label = as_array(label, (n, d), "label")
+        active = self._all if mask is None else as_array_bool(mask, n)
+        if self.resolved_backend == "numpy":
+            return np.array([bool(a) and s.learn_one(ui, li)
+                             for s, ui, li, a in zip(self._singles, u, label, active)])
+        u = np.ascontiguousarray(u)
+        label = np.ascontiguousarray(label)
+        self._kernel(u, label, active, self._accepted, self._state, self._work, self._k,
+                     self._min_samples, self._every, self._lam, self._lb, CHURN_RATIO,
+                     PIVOT_RTOL, CHUNK)
+        return self._accepted.copy()
+
+    def predict(self, u) -> np.ndarray:
+        """Predicted residual labels (N, d) for inputs u (N, m)."""
+        u = as_array(u, (self._n, self._m), "u")
+        return np.einsum("rdm,rm->rd", self.weight, u) + self.bias
+
+    @property
+    def weight(self) -> np.ndarray:
+        """Residual weights (N, d, m), a copy; zero for robots not ``ready``."""
+        if self.resolved_backend == "numpy":
+            return np.stack([s.weight for s in self._singles])
+        return np.ascontiguousarray(self._st["weight"].transpose(2, 0, 1))
+
+    @property
+    def bias(self) -> np.ndarray:
+        """Residual biases (N, d), a copy."""
+        if self.resolved_backend == "numpy":
+            return np.stack([s.bias for s in self._singles])
+        return np.ascontiguousarray(self._st["bias"].T)
+
+    @property
+    def n_samples(self) -> np.ndarray:
+        """Samples in each robot's window (N,)."""
+        return self._counter("n", "n_samples")
+
+    @property
+    def n_rejected(self) -> np.ndarray:
+        """Refused (non-finite) samples per robot (N,)."""
+        return self._counter("rejected", "n_rejected")
+
+    @property
+    def n_rebuilds(self) -> np.ndarray:
+        """Exact recomputations of the statistics per robot (N,), diagnostic."""
+        return self._counter("rebuilds", "n_rebuilds")
+
+    @property
+    def ready(self) -> np.ndarray:
+        """(N,) bool: robots whose residual is in use (``min_samples`` reached)."""
+        return self.n_samples >= self._min_samples
+
+    def _counter(self, key: str, attribute: str) -> np.ndarray:
+        if self.resolved_backend == "numpy":
+            return np.array([getattr(s, attribute) for s in self._singles], dtype=np.int64)
+        return self._st[key].copy()
+
+    def reset(self, robots=None) -> None:
+        """Forget everything, for all robots or only those selected (indices or bool mask)."""
+        if self.resolved_backend == "numpy":
+            picked = range(self._n) if robots is None else np.arange(self._n)[robots]
+            for i in picked:
+                self._singles[int(i)].reset()
+            return
+        if robots is None:
+            for a in self._state:
+                a[...] = 0
+            return
+        sel = np.arange(self._n)[robots]
+        for key, a in self._st.items():
+            if key in ("u_ring", "label_ring"):
+                a[sel] = 0
+            else:
+                a[..., sel] = 0
+
+    def __repr__(self) -> str:
+        return (
+            f"BatchedSlidingWindowRidge(n_robots={self.n_robots!r}, n_inputs={self.n_inputs!r}, "
+            f"n_outputs={self.n_outputs!r}, window={self.window!r}, ridge={self.ridge!r}, "
+            f"regularize_bias={self.regularize_bias!r}, min_samples={self.min_samples!r}, "
+            f"backend={self.backend!r})"
+        )
+
+
+def as_array_bool(mask, n: int) -> np.ndarray:
+    out = np.ascontiguousarray(mask, dtype=np.bool_)
+    if out.shape != (n,):
+        raise ShapeError(f"mask must have shape ({n},), got {out.shape}")
+    return out

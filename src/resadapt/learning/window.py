@@ -1,0 +1,199 @@
+"""Exact sliding-window ridge regression, the learner of the paper (Sun et al. 2021, II-B)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from resadapt.errors import ShapeError
+from resadapt.learning import _reference
+from resadapt.learning._common import (
+    as_vector,
+    coerce_vector,
+    load_kernels,
+    min_samples_or_default,
+    positive_float,
+    positive_int,
+    read_only,
+)
+from resadapt.learning._layout import (
+    F_CHURN_RATIO,
+    F_HEAD_LEN,
+    F_PIVOT_RTOL,
+    F_RIDGE,
+    F_RIDGE_BIAS,
+    O_B,
+    O_L,
+    O_U,
+    O_W,
+    S_HEAD,
+    S_K,
+    S_MIN,
+    S_N,
+    S_REBUILD_EVERY,
+    S_REBUILDS,
+    S_REJECTED,
+    window_layout,
+)
+
+# Rebuild the statistics from the ring buffer once the mass added and removed since the last
+# rebuild exceeds this many times what is left (cancellation would cost about log10 of it in
+# digits): bounds the relative round-off of the scatters near CHURN_RATIO * eps.
+CHURN_RATIO = 100.0
+# Default period of the exact recomputation, in windows (see the class docstring).
+REBUILD_WINDOWS = 4
+# Cholesky pivots below this times the largest diagonal entry are floored (numerically singular
+# windows only: the ridge already makes the exact matrix positive definite).
+PIVOT_RTOL = 1e-14
+
+
+class SlidingWindowRidge:
+    """Ridge regression on the last ``window`` samples, updated in O((m+1)^2 d) per sample.
+
+    After every accepted ``learn_one`` the parameters solve, on the samples s in the window,
+
+        min_{W, b}  sum_s ||label_s - W u_s - b||^2 + ridge ||W||_F^2  (+ ridge ||b||^2)
+
+    the last term only if ``regularize_bias``. Weight W is d x m (``n_outputs`` x ``n_inputs``),
+    bias b has d entries. Until ``min_samples`` samples (default: ``window``) have been seen,
+    both are zero, as in the paper (no residual before the window is full).
+
+    How: the window's means mu (of u), nu (of labels) and centered scatters C_uu, C_ul are kept
+    by Welford-style rank-one updates (add the new sample, remove the oldest from the ring
+    buffer). Centering keeps the statistics accurate when inputs carry large offsets. With
+    n samples and lambda_b = ridge if ``regularize_bias`` else 0, c = n lambda_b / (n + lambda_b),
+
+        (C_uu + ridge I + c mu mu') W' = C_ul + c mu nu',    b = n / (n + lambda_b) (nu - W mu),
+
+    solved by an m x m Cholesky shared by the d outputs. Round-off of the add/remove updates is
+    wiped by recomputing the statistics exactly from the ring buffer every ``rebuild_every``
+    samples (default: 4 windows, so amortized O(m (m + d)) per sample), and also early when
+    the mass that went through the window since the last rebuild exceeds ``CHURN_RATIO`` times
+    what is left (a large transient leaving the window): the parameters then stay within
+    round-off of a batch fit for any number of steps.
+
+    Samples with a non-finite entry (or one above 1e150 in magnitude) are refused: ``learn_one``
+    returns False, counts them in ``n_rejected`` and leaves everything else untouched. Wrong
+    shapes raise ``ShapeError``.
+
+    ``backend``: ``"numba"`` (one fused compiled call per sample), ``"numpy"`` (the readable
+    reference) or ``"auto"`` (numba if importable).
+    """
+
+    def __init__(
+        self,
+        n_inputs: int,
+        n_outputs: int,
+        window: int = 100,
+        ridge: float = 1e-3,
+        regularize_bias: bool = False,
+        min_samples: int | None = None,
+        backend: str = "auto",
+        rebuild_every: int | None = None,
+    ):
+        self.n_inputs = n_inputs
+        self.n_outputs = n_outputs
+        self.window = window
+        self.ridge = ridge
+        self.regularize_bias = regularize_bias
+        self.min_samples = min_samples
+        self.backend = backend
+        self.rebuild_every = rebuild_every
+
+        m = positive_int("n_inputs", n_inputs)
+        d = positive_int("n_outputs", n_outputs)
+        k = positive_int("window", window, minimum=2)
+        lam = positive_float("ridge", ridge)
+        self._min_samples = min_samples_or_default(min_samples, k, maximum=k)
+        every = REBUILD_WINDOWS * k if rebuild_every is None else positive_int("rebuild_every", rebuild_every)
+        kernels = load_kernels(backend)
+        self.resolved_backend = "numpy" if kernels is None else "numba"
+        self._step = _reference.window_learn if kernels is None else kernels.window_kernel(m, d)
+
+        s, size = window_layout(m, d, k)
+        s[S_MIN], s[S_REBUILD_EVERY] = self._min_samples, every
+        f = np.zeros(size)
+        f[F_RIDGE] = lam
+        f[F_RIDGE_BIAS] = lam if regularize_bias else 0.0
+        f[F_CHURN_RATIO] = CHURN_RATIO
+        f[F_PIVOT_RTOL] = PIVOT_RTOL
+        self._f, self._s = f, s
+        self._w = f[s[O_W]:s[O_W] + d * m].reshape(d, m)
+        self._b = f[s[O_B]:s[O_B] + d]
+        self._views = (read_only(self._w), read_only(self._b))
+        self._m, self._d = m, d
+
+    def learn_one(self, u, label) -> bool:
+        """Add one sample (u: (m,), label: (d,)) and refit. False if refused as non-finite."""
+        try:
+            r = self._step(u, label, self._f, self._s)
+        except TypeError:  # not 1-D float64 arrays: lists, other dtypes, read-only, 2-D
+            r = self._step(coerce_vector(u, "u"), coerce_vector(label, "label"),
+                           self._f, self._s)
+        if r > 0:
+            return True
+        if r == 0:
+            return False
+        raise ShapeError(
+            f"learn_one expects u of shape ({self._m},) and label of shape ({self._d},), "
+            f"got {np.shape(u)} and {np.shape(label)}"
+        )
+
+    def predict_one(self, u) -> np.ndarray:
+        """Residual label predicted for input u: ``weight @ u + bias``, shape (d,)."""
+        return self._w @ as_vector(u, self._m, "u") + self._b
+
+    @property
+    def weight(self) -> np.ndarray:
+        """Residual weight (d x m), a copy; zero until ``ready``."""
+        return self._w.copy()
+
+    @property
+    def bias(self) -> np.ndarray:
+        """Residual bias (d,), a copy; zero until ``ready``."""
+        return self._b.copy()
+
+    def parameter_views(self) -> tuple[np.ndarray, np.ndarray]:
+        """Read-only (weight, bias) views that follow the learner, for copy-free hot paths."""
+        return self._views
+
+    @property
+    def n_samples(self) -> int:
+        """Samples in the window now (at most ``window``)."""
+        return int(self._s[S_N])
+
+    @property
+    def n_rejected(self) -> int:
+        """Samples refused as non-finite since construction or ``reset``."""
+        return int(self._s[S_REJECTED])
+
+    @property
+    def n_rebuilds(self) -> int:
+        """Exact recomputations of the window statistics so far (diagnostic)."""
+        return int(self._s[S_REBUILDS])
+
+    @property
+    def ready(self) -> bool:
+        """True once ``min_samples`` samples were seen; before that the parameters are zero."""
+        return bool(self._s[S_N] >= self._min_samples)
+
+    def window_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the (u, label) samples in the window, oldest first: (n, m), (n, d)."""
+        m, d, k, n = self._m, self._d, int(self._s[S_K]), self.n_samples
+        ou, ol = int(self._s[O_U]), int(self._s[O_L])
+        u = self._f[ou:ou + k * m].reshape(k, m)
+        y = self._f[ol:ol + k * d].reshape(k, d)
+        order = np.arange(n) if n < k else (np.arange(k) + int(self._s[S_HEAD])) % k
+        return u[order].copy(), y[order].copy()
+
+    def reset(self) -> None:
+        """Forget every sample and counter; parameters back to zero."""
+        self._f[F_HEAD_LEN:] = 0.0
+        self._s[S_N:O_U] = 0
+
+    def __repr__(self) -> str:
+        return (
+            f"SlidingWindowRidge(n_inputs={self.n_inputs!r}, n_outputs={self.n_outputs!r}, "
+            f"window={self.window!r}, ridge={self.ridge!r}, "
+            f"regularize_bias={self.regularize_bias!r}, min_samples={self.min_samples!r}, "
+            f"backend={self.backend!r})"
+        )

@@ -1,0 +1,133 @@
+"""RABBIT's CLF-QP (paper eq. 17, with eq. 18 when a residual is learned).
+
+Decision variables x = [u (4, stance order) [N m]; delta (slack)]::
+
+    minimize    w_u u'u + w_mu |a u + b|^2 + w_s |u - u_prev|^2 + p delta^2
+    subject to  L_f V + L_g V (a u + b) <= -c V + delta        (C1 with C2 substituted)
+                -u_max <= u <= u_max                           (C3)
+
+The paper's cost is u'u (w_mu = 0). At 1 kHz that leaves every output acceleration orthogonal
+to L_g V free: near eta = 0 the constraint barely binds, the legs fall for a period and the
+sampled system chatters on the constraint boundary with V creeping up. A weight on the
+output acceleration mu = a u + b (the min-norm RES-CLF QP of Galloway et al. 2015) removes
+that; ``w_u`` keeps the torque term of the paper. ``w_s`` (default 0) optionally penalises the
+change from the last input. All are settable (``clf.torque_weight``, ``clf.accel_weight``,
+``clf.smooth_weight``).
+
+with (a, b) = (a_bar, b_bar) for the nominal controller and (a_bar + a_res, b_bar + b_res)
+with the online residual. The QP is built into a :class:`QuadraticProgram` (inspectable), then
+solved; if the solver fails, :meth:`ClfQp.fallback` gives the clipped input-output
+linearisation with the RES-CLF's LQR feedback.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from resadapt.control.clf import RESCLF
+from resadapt.control.qp import QPResult, QuadraticProgram, solve_qp
+
+
+@numba.njit(cache=True)
+def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weight, u_prev,
+                 smooth_weight, H, g, A, upper):
+    """Fill H (m+1 square), g, A (1 x m+1), upper (1); return (V, L_f V)."""
+    m = a.shape[0]
+    n2 = 2 * m
+    pe = np.zeros(n2)
+    for i in range(n2):
+        acc = 0.0
+        for j in range(n2):
+            acc += p_eps[i, j] * eta[j]
+        pe[i] = acc
+    v = 0.0
+    for i in range(n2):
+        v += eta[i] * pe[i]
+    lfv = 0.0
+    for i in range(m):
+        lfv += 2.0 * pe[i] * eta[m + i]
+    lgv_b = 0.0
+    for i in range(m):
+        lgv_b += 2.0 * pe[m + i] * b[i]
+    for k in range(m):
+        acc = 0.0
+        for i in range(m):
+            acc += 2.0 * pe[m + i] * a[i, k]
+        A[0, k] = acc
+    A[0, m] = -1.0
+    upper[0] = -rate * v - lfv - lgv_b
+    for r in range(m + 1):
+        for c in range(m + 1):
+            H[r, c] = 0.0
+        g[r] = 0.0
+    w = 2.0 * accel_weight
+    for r in range(m):
+        for c in range(m):
+            acc = 0.0
+            for i in range(m):
+                acc += a[i, r] * a[i, c]
+            H[r, c] = w * acc
+        H[r, r] += 2.0 * (torque_weight + smooth_weight)
+        acc = 0.0
+        for i in range(m):
+            acc += a[i, r] * b[i]
+        g[r] = w * acc - 2.0 * smooth_weight * u_prev[r]
+    H[m, m] = 2.0 * slack_weight
+    return v, lfv
+
+
+class ClfQp:
+    """Builds and solves the CLF-QP for given output terms. Arrays are preallocated."""
+
+    def __init__(self, clf: RESCLF, torque_limit: float, slack_weight: float,
+                 solver: str = "daqp", torque_weight: float = 1.0, accel_weight: float = 0.0,
+                 smooth_weight: float = 0.0):
+        self.clf = clf
+        self.smooth_weight = smooth_weight
+        self.u_prev = np.zeros(clf.n)  # last applied input, for the smoothing term
+        self.torque_weight = torque_weight
+        self.accel_weight = accel_weight
+        self.torque_limit = torque_limit
+        self.slack_weight = slack_weight
+        self.solver = solver
+        m = clf.n
+        self._lb = np.concatenate([np.full(m, -torque_limit), [-np.inf]])
+        self._ub = np.concatenate([np.full(m, torque_limit), [np.inf]])
+        self._lower = np.array([-np.inf])
+        self.V = self.LfV = 0.0
+
+    def build(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray) -> QuadraticProgram:
+        """The QP at this state (fresh arrays, so a built QP stays valid for inspection)."""
+        m = self.clf.n
+        H = np.empty((m + 1, m + 1))
+        g = np.empty(m + 1)
+        A = np.empty((1, m + 1))
+        upper = np.empty(1)
+        self.V, self.LfV = build_kernel(
+            eta, a, b, self.clf.P_eps, self.clf.rate, self.torque_weight, self.accel_weight,
+            self.slack_weight, self.u_prev, self.smooth_weight, H, g, A, upper,
+        )
+        return QuadraticProgram(H, g, A, self._lower, upper, self._lb, self._ub)
+
+    def solve(
+        self, eta: np.ndarray, a: np.ndarray, b: np.ndarray
+    ) -> tuple[QPResult, QuadraticProgram]:
+        qp = self.build(eta, a, b)
+        return solve_qp(qp, self.solver), qp
+
+    def vdot(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> float:
+        """V_dot under the model (a, b) for input ``u``."""
+        _, lfv, lgv = self.clf.lie_derivatives(eta)
+        return lfv + float(lgv @ (a @ u + b))
+
+    def fallback(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Clipped I/O linearisation u = a^-1 (-b - K eta); zeros if a is singular."""
+        mu = -self.clf.K_eps @ eta
+        try:
+            u = np.linalg.solve(a, mu - b)
+        except np.linalg.LinAlgError:
+            return np.zeros(self.clf.n)
+        if not np.all(np.isfinite(u)):
+            return np.zeros(self.clf.n)
+        return np.clip(u, -self.torque_limit, self.torque_limit)

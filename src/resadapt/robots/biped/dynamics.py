@@ -1,0 +1,153 @@
+"""Nominal output dynamics of RABBIT, stance foot pinned: a_bar = L_g L_f y, b_bar = L_f^2 y.
+
+The controller's model is a separate MuJoCo model with NOMINAL parameters and no contact. At
+the measured state (q, qd), with M the inertia, h = C qd + g (``qfrc_bias``), B the actuation
+matrix (inputs in stance-relative order, see :mod:`gait`) and the stance foot's rolling
+constraint ``J_c qdd + Jdot_c qd = 0`` (x: foot centre minus r times the tibia angle, z: foot
+centre)::
+
+    M qdd + h = B u + J_c' lambda
+    lambda    = -(J_c M^-1 J_c')^-1 (Jdot_c qd + J_c M^-1 (B u - h))
+    qdd       = A_q u + b_q
+    ydd       = J_y qdd + Jdot_y qd = a_bar u + b_bar
+
+One ``mj_forward`` (about 3 us: it also factors M) and one ``mj_solveM`` with seven right-hand
+sides, then small compiled linear algebra.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numba
+import numpy as np
+
+from resadapt.robots.biped import constants as C
+
+
+@numba.njit(cache=True)
+def stance_foot_kernel(q, qd, stance, l_femur, l_toe, radius, jac_c, jdot_qd):
+    """Rolling-foot constraint Jacobian J_c (2 x 7) and Jdot_c qd (2) of the stance foot."""
+    hip = 3 if stance == 0 else 5
+    knee = hip + 1
+    a1 = q[2] + q[hip]
+    a2 = a1 + q[knee]
+    w1 = qd[2] + qd[hip]
+    w2 = w1 + qd[knee]
+    c1, s1 = np.cos(a1), np.sin(a1)
+    c2, s2 = np.cos(a2), np.sin(a2)
+    for i in range(2):
+        for j in range(7):
+            jac_c[i, j] = 0.0
+    jac_c[0, 0] = 1.0
+    jac_c[1, 1] = 1.0
+    jx1 = -l_femur * c1 - l_toe * c2
+    jx2 = -l_toe * c2
+    jz1 = l_femur * s1 + l_toe * s2
+    jz2 = l_toe * s2
+    jac_c[0, 2] = jx1 - radius
+    jac_c[0, hip] = jx1 - radius
+    jac_c[0, knee] = jx2 - radius
+    jac_c[1, 2] = jz1
+    jac_c[1, hip] = jz1
+    jac_c[1, knee] = jz2
+    jdot_qd[0] = l_femur * s1 * w1 * w1 + l_toe * s2 * w2 * w2
+    jdot_qd[1] = l_femur * c1 * w1 * w1 + l_toe * c2 * w2 * w2
+
+
+@numba.njit(cache=True)
+def constrained_kernel(minv_rhs, jac_c, jc_dqd, jac_y, jy_dqd, stance, a_out, b_out, work):
+    """a_bar (4x4), b_bar (4) from rows of M^-1 [B' (4 rows, stance order); h; J_c (2 rows)].
+
+    ``work`` is a 7 x 5 scratch array (A_q | b_q).
+    """
+    # Lambda^-1 = J_c M^-1 J_c'  (2x2)
+    l00 = 0.0
+    l01 = 0.0
+    l10 = 0.0
+    l11 = 0.0
+    for j in range(7):
+        l00 += jac_c[0, j] * minv_rhs[5, j]
+        l01 += jac_c[0, j] * minv_rhs[6, j]
+        l10 += jac_c[1, j] * minv_rhs[5, j]
+        l11 += jac_c[1, j] * minv_rhs[6, j]
+    det = l00 * l11 - l01 * l10
+    i00 = l11 / det
+    i01 = -l01 / det
+    i10 = -l10 / det
+    i11 = l00 / det
+    # columns 0..3: M^-1 B e_k ; column 4: -M^-1 h ; constraint rhs r = -(Jdot qd + J_c col)
+    for k in range(5):
+        r0 = 0.0
+        r1 = 0.0
+        if k < 4:
+            for j in range(7):
+                r0 -= jac_c[0, j] * minv_rhs[k, j]
+                r1 -= jac_c[1, j] * minv_rhs[k, j]
+        else:
+            r0 = -jc_dqd[0]
+            r1 = -jc_dqd[1]
+            for j in range(7):
+                r0 += jac_c[0, j] * minv_rhs[4, j]
+                r1 += jac_c[1, j] * minv_rhs[4, j]
+        lam0 = i00 * r0 + i01 * r1
+        lam1 = i10 * r0 + i11 * r1
+        sign = 1.0 if k < 4 else -1.0
+        src = k if k < 4 else 4
+        for j in range(7):
+            work[j, k] = sign * minv_rhs[src, j] + minv_rhs[5, j] * lam0 + minv_rhs[6, j] * lam1
+    for i in range(4):
+        for k in range(4):
+            acc = 0.0
+            for j in range(7):
+                acc += jac_y[i, j] * work[j, k]
+            a_out[i, k] = acc
+        acc = jy_dqd[i]
+        for j in range(7):
+            acc += jac_y[i, j] * work[j, 4]
+        b_out[i] = acc
+
+
+def stance_dofs(stance: int) -> tuple[int, int, int, int]:
+    """qpos/qvel indices of [stance hip, stance knee, swing hip, swing knee]."""
+    return (3, 4, 5, 6) if stance == C.RIGHT else (5, 6, 3, 4)
+
+
+class NominalDynamics:
+    """The controller's RABBIT model: stance-pinned output dynamics at a measured state."""
+
+    def __init__(self, model: mujoco.MjModel):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.l_femur = C.FEMUR_LENGTH_M
+        self.radius = C.FOOT_RADIUS_M
+        self.l_toe = C.TIBIA_LENGTH_M - C.FOOT_RADIUS_M
+        self.gear = float(model.actuator_gear[0, 0])
+        self._rhs = np.zeros((7, 7))
+        self._minv_rhs = np.zeros((7, 7))
+        self.jac_c = np.zeros((2, 7))
+        self.jc_dqd = np.zeros(2)
+        self.a = np.zeros((4, 4))
+        self.b = np.zeros(4)
+        self._work = np.zeros((7, 5))
+
+    def terms(self, q, qd, stance: int, jac_y, jy_dqd) -> tuple[np.ndarray, np.ndarray]:
+        """(a_bar, b_bar) with ydd = a_bar u + b_bar, u in stance order [N m] -> [rad/s^2].
+
+        The returned arrays are reused by the next call; copy them to keep them.
+        """
+        d = self.data
+        d.qpos[:] = q
+        d.qvel[:] = qd
+        mujoco.mj_forward(self.model, d)
+        stance_foot_kernel(q, qd, stance, self.l_femur, self.l_toe, self.radius,
+                           self.jac_c, self.jc_dqd)
+        rhs = self._rhs
+        rhs[:4] = 0.0
+        for k, dof in enumerate(stance_dofs(stance)):
+            rhs[k, dof] = self.gear
+        rhs[4] = d.qfrc_bias
+        rhs[5:] = self.jac_c
+        mujoco.mj_solveM(self.model, d, self._minv_rhs, rhs)
+        constrained_kernel(self._minv_rhs, self.jac_c, self.jc_dqd, jac_y, jy_dqd, stance,
+                           self.a, self.b, self._work)
+        return self.a, self.b

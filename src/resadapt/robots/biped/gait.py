@@ -1,0 +1,124 @@
+"""RABBIT's gait: Bezier virtual constraints of a phase variable, in stance-relative outputs.
+
+Outputs are ordered relative to the stance leg, FROST style::
+
+    y = [q_hip_stance, q_knee_stance, q_hip_swing, q_knee_swing] - h_d(s)
+
+with the phase ``theta = torso_pitch + q_hip_stance + 0.5 q_knee_stance`` [rad] (in our joint
+convention, FROST's theta minus pi) and ``s = (theta - theta_start) / (theta_end - theta_start)``.
+The polynomial is extended a little past both ends (s in [S_MIN, S_MAX]) and held constant
+beyond, so a post-impact s slightly below 0 meets no jump in the desired velocity.
+Because ds/dq is constant, with ``c`` the phase row and ``H`` the output selector::
+
+    y   = H q - h_d(s)
+    dy  = J_y qd,          J_y = H - h_d'(s) c' / (theta_end - theta_start)
+    ydd = J_y qdd - h_d''(s) sdot^2
+
+At impact the stance label swaps (right <-> left) and the same coefficients apply to the new
+stance leg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from resadapt.control.bezier import bezier_eval
+from resadapt.robots.biped import constants as C
+
+S_MIN, S_MAX = -0.1, 1.1
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A periodic one-step gait in our joint convention (hips: FROST minus pi)."""
+
+    alpha: np.ndarray  # 4 x (M+1) Bezier coefficients [rad], rows as the outputs
+    theta_start: float  # phase variable at s = 0 [rad]
+    theta_end: float  # phase variable at s = 1 [rad]
+    q0: np.ndarray  # post-impact configuration, right stance (7)
+    qd0: np.ndarray  # post-impact velocity (7)
+    step_time_s: float
+    speed_mps: float
+    name: str = ""
+
+    @classmethod
+    def from_json(cls, data: dict, name: str = "") -> Gait:
+        alpha = np.array(data["alpha"], dtype=float)
+        alpha[0] -= math.pi  # stance hip
+        alpha[2] -= math.pi  # swing hip
+        p_end, p_start = data["p"]
+        return cls(
+            alpha=np.ascontiguousarray(alpha),
+            theta_start=float(p_start) - math.pi,
+            theta_end=float(p_end) - math.pi,
+            q0=C.from_frost(data["x0"]),
+            qd0=np.array(data["dx0"], dtype=float),
+            step_time_s=float(data["step_time_s"]),
+            speed_mps=float(data["average_speed_mps"]),
+            name=name,
+        )
+
+    def to_json(self) -> dict:
+        """FROST-convention dict loadable by :meth:`from_json`."""
+        alpha = self.alpha.copy()
+        alpha[0] += math.pi
+        alpha[2] += math.pi
+        q0 = self.q0.copy()
+        q0[3] += math.pi
+        q0[5] += math.pi
+        return {
+            "alpha": alpha.round(6).tolist(),
+            "p": [self.theta_end + math.pi, self.theta_start + math.pi],
+            "x0": q0.round(6).tolist(),
+            "dx0": np.asarray(self.qd0).round(6).tolist(),
+            "step_time_s": self.step_time_s,
+            "average_speed_mps": self.speed_mps,
+        }
+
+
+GAIT_FILES = {"reference": C.REFERENCE_GAIT_FILE}
+
+
+def load_gait(name: str = "reference") -> Gait:
+    """A shipped gait: ``reference`` is the FROST gait of ``data/``, verified on this model."""
+    from resadapt.errors import UnknownChoiceError
+
+    files = GAIT_FILES
+    if name not in files:
+        raise UnknownChoiceError("biped gait", name, files)
+    return Gait.from_json(C.load_json(files[name]), name)
+
+
+@numba.njit(cache=True)
+def output_kernel(q, qd, stance, alpha, theta_start, theta_end, y, dy, jac_y, jdot_qd, work):
+    """Fill y, dy (4), J_y (4x7), Jdot_y qd (4); return (s, sdot). ``work``: 3 x 4 scratch."""
+    if stance == 0:
+        hs, ks, hw, kw = 3, 4, 5, 6
+    else:
+        hs, ks, hw, kw = 5, 6, 3, 4
+    span = theta_end - theta_start
+    theta = q[2] + q[hs] + 0.5 * q[ks]
+    theta_dot = qd[2] + qd[hs] + 0.5 * qd[ks]
+    s = (theta - theta_start) / span
+    sdot = theta_dot / span
+    hd = work[0]
+    hd1 = work[1]
+    hd2 = work[2]
+    bezier_eval(alpha, s, hd, hd1, hd2, S_MIN, S_MAX)
+    idx = (hs, ks, hw, kw)
+    for i in range(4):
+        for j in range(7):
+            jac_y[i, j] = 0.0
+        jac_y[i, idx[i]] = 1.0
+        g = hd1[i] / span
+        jac_y[i, 2] -= g
+        jac_y[i, hs] -= g
+        jac_y[i, ks] -= 0.5 * g
+        y[i] = q[idx[i]] - hd[i]
+        dy[i] = qd[idx[i]] - hd1[i] * sdot
+        jdot_qd[i] = -hd2[i] * sdot * sdot
+    return s, sdot

@@ -1,0 +1,131 @@
+"""RABBIT's config (frozen dataclasses, dotted ``--set`` keys) and named scenarios (SPEC 3.2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from resadapt.errors import ConfigError
+from resadapt.learning.settings import LearnerConfig
+from resadapt.robots.spec import Scenario
+
+
+def _positive(value: float, key: str) -> None:
+    if not (value > 0.0 and math.isfinite(value)):
+        raise ConfigError(f"bad value {value!r} for {key}; expected a finite number > 0")
+
+
+@dataclass(frozen=True)
+class MassScaleConfig:
+    """Plant mass and inertia multipliers; a body's factor is all x leg group x body."""
+
+    SCALAR_FIELD = "all"
+    all: float = field(default=1.0, metadata={"help": "every link's mass and inertia x this"})
+    torso: float = field(default=1.0, metadata={"help": "torso mass and inertia x this"})
+    right_leg: float = field(default=1.0, metadata={"help": "right femur and tibia x this"})
+    left_leg: float = field(default=1.0, metadata={"help": "left femur and tibia x this"})
+    right_femur: float = field(default=1.0, metadata={"help": "right femur x this"})
+    right_tibia: float = field(default=1.0, metadata={"help": "right tibia x this"})
+    left_femur: float = field(default=1.0, metadata={"help": "left femur x this"})
+    left_tibia: float = field(default=1.0, metadata={"help": "left tibia x this"})
+
+    validate_all = validate_torso = validate_right_leg = validate_left_leg = staticmethod(_positive)
+    validate_right_femur = validate_right_tibia = staticmethod(_positive)
+    validate_left_femur = validate_left_tibia = staticmethod(_positive)
+
+    def body_scale(self) -> tuple[float, float, float, float, float]:
+        """Factors for (torso, right_femur, right_tibia, left_femur, left_tibia)."""
+        a = self.all
+        return (
+            a * self.torso,
+            a * self.right_leg * self.right_femur,
+            a * self.right_leg * self.right_tibia,
+            a * self.left_leg * self.left_femur,
+            a * self.left_leg * self.left_tibia,
+        )
+
+
+@dataclass(frozen=True)
+class ClfConfig:
+    """RES-CLF and QP settings (``clf.*`` keys)."""
+
+    eps: float = field(default=0.02, metadata={"help": "RES-CLF epsilon [s]; smaller = faster"})
+    rate_scale: float = field(
+        default=1.0, metadata={"help": "decay rate c x this (c = lmin(Q)/lmax(P)/eps)"}
+    )
+    slack_weight: float = field(default=1e7, metadata={"help": "QP weight p on slack^2"})
+    torque_weight: float = field(default=1.0, metadata={"help": "QP weight on u'u [1/(N m)^2]"})
+    accel_weight: float = field(
+        default=1.0, metadata={"help": "QP weight on |a u + b|^2 (output acceleration)"}
+    )
+    smooth_weight: float = field(
+        default=0.0, metadata={"help": "QP weight on |u - u_prev|^2 [1/(N m)^2]"}
+    )
+    solver: Literal["daqp", "quadprog"] = field(default="daqp", metadata={"help": "QP solver"})
+
+    validate_eps = validate_rate_scale = validate_slack_weight = staticmethod(_positive)
+
+    @staticmethod
+    def validate_torque_weight(value: float, key: str) -> None:
+        if not (value >= 0.0 and math.isfinite(value)):
+            raise ConfigError(f"bad value {value!r} for {key}; expected a finite number >= 0")
+
+    validate_accel_weight = validate_smooth_weight = validate_torque_weight
+
+
+@dataclass(frozen=True)
+class BipedConfig:
+    mass_scale: MassScaleConfig = field(default_factory=MassScaleConfig)
+    input_scale: float = field(
+        default=1.0, metadata={"help": "plant delivers input_scale x commanded torque"}
+    )
+    friction: float = field(default=1.0, metadata={"help": "foot-ground friction coefficient"})
+    torque_limit: float = field(
+        default=150.0, metadata={"help": "|u| bound in the QP and the plant [N m]; inf allowed"}
+    )
+    gait: Literal["reference"] = field(
+        default="reference", metadata={"help": "virtual constraints (data/*.json)"}
+    )
+    impact_min_phase: float = field(
+        default=0.5, metadata={"help": "swing-foot contact counts as impact only past this s"}
+    )
+    impact_skip_steps: int = field(
+        default=30, metadata={"help": "control steps after an impact not learned from"}
+    )
+    accel_cutoff_hz: float = field(
+        default=0.0, metadata={"help": "low-pass on the differenced ydd label [Hz]; 0 = off"}
+    )
+    clf: ClfConfig = field(default_factory=ClfConfig)
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
+
+    validate_input_scale = validate_friction = staticmethod(_positive)
+
+    @staticmethod
+    def validate_torque_limit(value: float, key: str) -> None:
+        if not value > 0.0:
+            raise ConfigError(f"bad value {value!r} for {key}; expected > 0 N m (inf allowed)")
+
+    @staticmethod
+    def validate_impact_skip_steps(value: int, key: str) -> None:
+        if value < 1:
+            raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 1")
+
+
+def default_config() -> BipedConfig:
+    return BipedConfig()
+
+
+SCENARIOS = {
+    s.name: s
+    for s in (
+        Scenario("nominal", "the plant is the nominal model"),
+        Scenario("mass2x", "every link's mass and inertia x2 (paper Fig. 3)", {"mass_scale": "2"}),
+        Scenario("input-half", "actuators deliver half the commanded torque",
+                 {"input_scale": "0.5"}),
+        Scenario("torso4x", "torso mass and inertia x4 (payload on the back)",
+                 {"mass_scale.torso": "4"}),
+        Scenario("right-leg4x", "right femur and tibia x4 (asymmetric)",
+                 {"mass_scale.right_leg": "4"}),
+    )
+}

@@ -1,0 +1,177 @@
+"""The quadruped's configuration: plant, command, controller gains, sensing and learner.
+
+Every leaf is a ``--set`` key, e.g. ``payload.mass=10``, ``payload.schedule=0.9:5,5.4:10``,
+``command.vx=0.3``, ``torque_limit=inf``, ``estimator=kalman``, ``learn=linear``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from resadapt.errors import ConfigError
+from resadapt.learning.settings import LearnerConfig
+
+from .constants import TORQUE_LIMIT_NM
+
+
+@dataclass(frozen=True)
+class PayloadConfig:
+    """A box fixed on the trunk whose mass can change during the run.
+
+    mass(t) = ``mass`` + ``rate`` t, or, when ``schedule`` is given, the piecewise-constant
+    (mass [kg], duration [s]) list (the last mass holds after the schedule ends).
+    """
+
+    SCALAR_FIELD = "mass"
+
+    mass: float = field(default=0.0, metadata={"help": "payload mass at t=0 [kg]"})
+    rate: float = field(default=0.0, metadata={"help": "payload mass growth [kg/s]"})
+    schedule: tuple[tuple[float, float], ...] = field(
+        default=(), metadata={"help": "piecewise mass:duration list [kg:s], e.g. 0.9:5,5.4:10"}
+    )
+    offset: tuple[float, ...] = field(
+        default=(0.0, 0.0, 0.09),
+        metadata={"help": "payload CoM in the trunk frame [m] (x,y,z)"},
+    )
+
+    @staticmethod
+    def validate_offset(value, key):
+        if len(value) != 3:
+            raise ConfigError(f"bad value for {key}: needs 3 numbers x,y,z, got {len(value)}")
+
+    @staticmethod
+    def validate_mass(value, key):
+        if value < 0 or not math.isfinite(value):
+            raise ConfigError(f"bad value {value!r} for {key}; expected a finite mass >= 0")
+
+    @staticmethod
+    def validate_schedule(value, key):
+        for mass, duration in value:
+            if mass < 0 or duration <= 0:
+                raise ConfigError(
+                    f"bad value for {key}: each mass:duration needs mass >= 0 and duration > 0"
+                )
+
+
+@dataclass(frozen=True)
+class CommandConfig:
+    """Commanded base velocity in the heading frame."""
+
+    vx: float = field(default=0.5, metadata={"help": "forward speed [m/s]"})
+    vy: float = field(default=0.0, metadata={"help": "lateral speed [m/s]"})
+    wz: float = field(default=0.0, metadata={"help": "yaw rate [rad/s]"})
+
+
+@dataclass(frozen=True)
+class StanceGains:
+    """PD on (x, y, z, roll, pitch, yaw) giving pdd_des, and the QP weights (motion_imitation)."""
+
+    kp: tuple[float, ...] = field(
+        default=(0.0, 0.0, 100.0, 100.0, 100.0, 0.0),
+        metadata={"help": "PD stiffness on x,y,z,roll,pitch,yaw [1/s^2]"},
+    )
+    kd: tuple[float, ...] = field(
+        default=(60.0, 30.0, 10.0, 10.0, 10.0, 30.0),
+        metadata={"help": "PD damping on vx,vy,vz,wx,wy,wz [1/s]"},
+    )
+    max_accel: tuple[float, ...] = field(
+        default=(10.0, 10.0, 10.0, 20.0, 20.0, 20.0),
+        metadata={"help": "clip of pdd_des [m/s^2, rad/s^2]"},
+    )
+    q_weight: tuple[float, ...] = field(
+        default=(1.0, 1.0, 1.0, 10.0, 10.0, 1.0),
+        metadata={"help": "QP weight Q on the 6 accelerations"},
+    )
+    r_weight: float = field(default=1e-4, metadata={"help": "QP weight R on forces"})
+    mu: float = field(default=0.45, metadata={"help": "friction coefficient in the QP"})
+    fz_min_ratio: float = field(
+        default=0.1, metadata={"help": "min stance normal force per foot [nominal m g]"}
+    )
+    fz_max_ratio: float = field(
+        default=10.0, metadata={"help": "max stance normal force per foot [nominal m g]"}
+    )
+
+    @staticmethod
+    def _six(value, key):
+        if len(value) != 6:
+            raise ConfigError(f"bad value for {key}: needs 6 numbers, got {len(value)}")
+
+    validate_kp = validate_kd = validate_max_accel = validate_q_weight = _six
+
+
+@dataclass(frozen=True)
+class GaitConfig:
+    """Trot timing and swing-leg settings."""
+
+    period: float = field(default=0.5, metadata={"help": "gait cycle [s]"})
+    duty: float = field(default=0.6, metadata={"help": "stance fraction of the cycle"})
+    swing_height: float = field(default=0.1, metadata={"help": "swing apex above lift-off [m]"})
+    raibert_gain: float = field(default=0.03, metadata={"help": "foot placement gain [s]"})
+    swing_kp: float = field(default=100.0, metadata={"help": "swing joint stiffness [N m/rad]"})
+    swing_kd: float = field(default=2.0, metadata={"help": "swing joint damping [N m s/rad]"})
+
+
+@dataclass(frozen=True)
+class QuadrupedConfig:
+    """Everything a quadruped run needs. Defaults: empty payload, 0.5 m/s trot, 0.24 m."""
+
+    payload: PayloadConfig = field(default_factory=PayloadConfig)
+    command: CommandConfig = field(default_factory=CommandConfig)
+    height: float = field(default=0.24, metadata={"help": "commanded trunk height [m]"})
+    friction: float = field(default=0.8, metadata={"help": "foot-ground friction (plant)"})
+    torque_limit: float = field(
+        default=TORQUE_LIMIT_NM, metadata={"help": "motor torque limit [N m]; inf = none"}
+    )
+    estimator: Literal["ground_truth", "kalman"] = field(
+        default="ground_truth",
+        metadata={"help": "ground_truth: simulator state; kalman: IMU + leg odometry KF"},
+    )
+    learn: Literal["full", "linear"] = field(
+        default="full", metadata={"help": "residual rows learned: all 6, or linear 3 only"}
+    )
+    sensor_noise: float = field(
+        default=1.0, metadata={"help": "sensor noise scale (kalman estimator); 0 = none"}
+    )
+    estimator_window: int = field(
+        default=60, metadata={"help": "moving-average window of the KF velocity [steps]"}
+    )
+    label_cutoff_hz: float = field(
+        default=0.0,
+        metadata={"help": "low-pass on labels and covariates alike [Hz]; 0 = none (paper)"},
+    )
+    min_gain_ratio: float = field(
+        default=0.1,
+        metadata={"help": "corrected model's min eigenvalue / nominal's below which D_res is "
+                          "dropped for that step (0 = never)"},
+    )
+    force_scale: float = field(
+        default=10.0, metadata={"help": "residual input unit for net force [N]"}
+    )
+    moment_scale: float = field(
+        default=1.0, metadata={"help": "residual input unit for net moment [N m]"}
+    )
+    substeps: int = field(default=2, metadata={"help": "physics steps per 2 ms control step"})
+    gains: StanceGains = field(default_factory=StanceGains)
+    gait: GaitConfig = field(default_factory=GaitConfig)
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
+
+    @staticmethod
+    def validate_substeps(value, key):
+        if value < 1:
+            raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 1")
+
+    @staticmethod
+    def validate_torque_limit(value, key):
+        if value <= 0:
+            raise ConfigError(f"bad value {value!r} for {key}; expected > 0 (inf allowed)")
+
+    @staticmethod
+    def validate_estimator_window(value, key):
+        if value < 1:
+            raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 1")
+
+
+def default_config() -> QuadrupedConfig:
+    return QuadrupedConfig()

@@ -1,0 +1,215 @@
+"""The A1 as a :class:`resadapt.sim.loop.Robot`: plant, payload, sensing, trot controller."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from .config import QuadrupedConfig
+from .constants import FOOT_RADIUS_M
+from .controller import TrotController
+from .estimator import GroundTruthEstimator, KalmanEstimator
+from .kinematics import inverse_kinematics
+from .model import load_plant, set_payload_mass
+from .swing import NEUTRAL_FEET_BODY
+
+CONTROL_PERIOD_S = 0.002
+FALL_HEIGHT_M = 0.12
+FALL_TILT_RAD = 0.8
+METRICS_AFTER_S = 1.0
+
+
+def payload_mass_at(config: QuadrupedConfig, t_s: float) -> float:
+    """Payload mass [kg] at time ``t_s``: schedule if given, else mass + rate t."""
+    p = config.payload
+    if p.schedule:
+        end = 0.0
+        for mass, duration in p.schedule:
+            end += duration
+            if t_s < end:
+                return float(mass)
+        return float(p.schedule[-1][0])
+    return max(0.0, p.mass + p.rate * t_s)
+
+
+class QuadrupedRobot:
+    control_period_s = CONTROL_PERIOD_S
+    camera_body = "trunk"
+
+    def __init__(self, config: QuadrupedConfig, controller: str, seed: int):
+        self.config = config
+        self.controller_name = controller
+        self.rng = np.random.default_rng(seed)
+        self.substeps = int(config.substeps)
+        self.model, self.data = load_plant(
+            config.friction, config.torque_limit, CONTROL_PERIOD_S / self.substeps,
+            config.payload.offset,
+        )
+        m = self.model
+        self.trunk_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+        self.payload_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
+        self.trunk_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "trunk")
+        self.torque_limit = float(config.torque_limit)
+        self.payload_mass = payload_mass_at(config, 0.0)
+        set_payload_mass(m, self.payload_id, self.payload_mass)
+        self._init_pose()
+
+        residual, accel, rows = None, None, 6
+        if controller == "residual":
+            from resadapt.learning import FiniteDifferenceAccel, ResidualModel, make_learner
+
+            rows = 3 if config.learn == "linear" else 6
+            residual = ResidualModel(6, rows, make_learner(config.learner, 6, rows))
+            accel = FiniteDifferenceAccel(6, CONTROL_PERIOD_S)
+        self.residual = residual
+        label_window = config.estimator_window if config.estimator == "kalman" else 1
+        self.controller = TrotController(config, CONTROL_PERIOD_S, residual, accel, rows,
+                                         label_window)
+        if config.estimator == "kalman":
+            self.estimator = KalmanEstimator(m, self.data, CONTROL_PERIOD_S, self.rng,
+                                             config.sensor_noise, config.estimator_window)
+        else:
+            self.estimator = GroundTruthEstimator(m, self.data)
+        state = self.estimator.update(self.controller.gait.in_stance)
+        self.controller.reset_swing_starts(state)
+        self.tau_cmd = np.zeros(12)
+        self.tau = np.zeros(12)
+        self._rec = self._empty_record()
+
+    # -- setup ---------------------------------------------------------------------------
+    def _init_pose(self) -> None:
+        """Standing at the commanded height, feet under the hips, at rest."""
+        h = self.config.height
+        feet = NEUTRAL_FEET_BODY.copy()
+        feet[:, 2] = -(h - FOOT_RADIUS_M)
+        d = self.data
+        d.qpos[:] = 0.0
+        d.qpos[2] = h
+        d.qpos[3] = 1.0
+        d.qpos[7:19] = inverse_kinematics(feet)
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(self.model, d)
+
+    @property
+    def qp_failures(self) -> int:
+        return self.controller.qp_failures
+
+    @property
+    def rejected_samples(self) -> int:
+        return 0 if self.residual is None else int(self.residual.rejected_samples)
+
+    # -- loop ----------------------------------------------------------------------------
+    def control(self) -> None:
+        ctrl = self.controller
+        state = self.estimator.update(ctrl.gait.in_stance)
+        tau = ctrl.compute(self.data.time, state)
+        self.tau_cmd[:] = tau
+        np.clip(tau, -self.torque_limit, self.torque_limit, out=self.tau)
+        self.data.ctrl[:] = self.tau
+        self._fill_record(state)
+
+    def advance(self) -> None:
+        mass = payload_mass_at(self.config, self.data.time)
+        if mass != self.payload_mass:
+            self.payload_mass = mass
+            set_payload_mass(self.model, self.payload_id, mass)
+        for _ in range(self.substeps):
+            mujoco.mj_step(self.model, self.data)
+
+    def fall_reason(self) -> str | None:
+        d = self.data
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return "state diverged (non-finite)"
+        if d.qpos[2] < FALL_HEIGHT_M:
+            return f"trunk height {d.qpos[2]:.3f} m below {FALL_HEIGHT_M} m"
+        roll, pitch = self._roll_pitch()
+        if abs(roll) > FALL_TILT_RAD or abs(pitch) > FALL_TILT_RAD:
+            return f"trunk tilted (roll {roll:.2f}, pitch {pitch:.2f} rad)"
+        for i in range(d.ncon):
+            g = d.contact.geom[i]
+            if g[0] == self.trunk_geom or g[1] == self.trunk_geom:
+                return "trunk touched the ground"
+        return None
+
+    def _roll_pitch(self) -> tuple[float, float]:
+        w, x, y, z = self.data.qpos[3:7]
+        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+        return roll, pitch
+
+    # -- recording -----------------------------------------------------------------------
+    def _empty_record(self) -> dict:
+        z12 = np.zeros(12)
+        return {
+            "t": 0.0, "vx": 0.0, "vy": 0.0, "vx_cmd": 0.0, "vx_est": 0.0, "wz": 0.0,
+            "height": 0.0, "height_cmd": 0.0, "height_est": 0.0, "roll": 0.0, "pitch": 0.0,
+            "torque": z12.copy(), "torque_cmd": z12.copy(), "payload_mass": 0.0,
+            "foot_force": z12.copy(), "contact": np.zeros(4), "pdd_des": np.zeros(6),
+            "accel_measured": np.zeros(6), "residual_weight_norm": 0.0,
+            "residual_bias_norm": 0.0, "residual_bias": np.zeros(6), "qp_found": 1.0,
+        }
+
+    def _fill_record(self, state) -> None:
+        d, rec, ctrl = self.data, self._rec, self.controller
+        yaw = state.yaw
+        c, s = math.cos(yaw), math.sin(yaw)
+        v = d.qvel
+        roll, pitch = self._roll_pitch()
+        rec["t"] = d.time
+        rec["vx"] = c * v[0] + s * v[1]
+        rec["vy"] = -s * v[0] + c * v[1]
+        rec["vx_cmd"] = self.config.command.vx
+        rec["vx_est"] = c * state.v_world[0] + s * state.v_world[1]
+        rec["wz"] = state.omega_world[2]
+        rec["height"] = d.qpos[2]
+        rec["height_cmd"] = self.config.height
+        rec["height_est"] = state.height_m
+        rec["roll"] = roll
+        rec["pitch"] = pitch
+        rec["torque"] = self.tau
+        rec["torque_cmd"] = self.tau_cmd
+        rec["payload_mass"] = self.payload_mass
+        rec["foot_force"] = ctrl.qp.forces
+        rec["contact"] = ctrl.gait.in_stance
+        rec["pdd_des"] = ctrl.pdd_des
+        rec["accel_measured"] = ctrl.last_accel
+        rec["qp_found"] = 1.0 if ctrl.qp.last_found else 0.0
+        if self.residual is not None:
+            w, b = self.residual.weight, self.residual.bias
+            rec["residual_weight_norm"] = float(np.sqrt((w * w).sum()))
+            rec["residual_bias_norm"] = float(np.sqrt((b * b).sum()))
+            rec["residual_bias"][: b.shape[0]] = b
+
+    def record(self) -> dict:
+        return self._rec
+
+    def metrics(self, series: dict[str, np.ndarray]) -> dict[str, float]:
+        t = series.get("t", np.zeros(0))
+        if t.size == 0:
+            return {k: math.nan for k in METRIC_NAMES}
+        late = t >= METRICS_AFTER_S
+        tau_cmd = series["torque_cmd"]
+        out = {
+            "mean_abs_vx_error": math.nan,
+            "mean_abs_height_error": math.nan,
+            "peak_torque": float(np.max(np.abs(tau_cmd))),
+            "torque_saturation_fraction": float(np.mean(np.abs(tau_cmd) > self.torque_limit)),
+            "mean_forward_speed": math.nan,
+        }
+        if late.any():
+            out["mean_abs_vx_error"] = float(np.mean(np.abs(series["vx"][late]
+                                                            - series["vx_cmd"][late])))
+            out["mean_abs_height_error"] = float(np.mean(np.abs(series["height"][late]
+                                                                - series["height_cmd"][late])))
+            out["mean_forward_speed"] = float(np.mean(series["vx"][late]))
+        return out
+
+
+METRIC_NAMES = ("mean_abs_vx_error", "mean_abs_height_error", "peak_torque",
+                "torque_saturation_fraction", "mean_forward_speed")
+
+
+def build(config: QuadrupedConfig, controller: str, seed: int) -> QuadrupedRobot:
+    return QuadrupedRobot(config, controller, seed)

@@ -1,0 +1,189 @@
+"""Stance force QP (paper eqs. 20 and 24), world frame, 12 foot forces.
+
+The model of the trunk's 6-D acceleration (linear, angular; world frame) is control-affine in
+the net contact wrench ``u = G f``::
+
+    pdd = a u + b,   nominal a_bar = blockdiag(I/m, R I_b^-1 R'),  b_bar = -g_bar = (0,0,-g,0,0,0)
+
+with grasp map ``G = [[I, I, I, I], [r1 x, r2 x, r3 x, r4 x]]`` (``r_i`` = foot minus trunk
+origin, world frame). With the residual, ``a = a_bar + D_res`` and ``b = b_bar - g_res``.
+The QP is::
+
+    minimize   || a G f + b - pdd_des ||_Q^2 + R ||f||^2
+    subject to |f_x|, |f_y| <= mu f_z                          (friction pyramid, 16 rows)
+               fz_min <= f_z <= fz_max  on stance feet,  f_z = 0 on swing feet
+                                                              (hence f = 0 on swing feet)
+
+``StanceForceQP`` fills preallocated arrays in one compiled kernel and calls DAQP directly; the
+same arrays are exposed as a :class:`~resadapt.control.qp.QuadraticProgram` by ``build_qp``.
+A failed solve returns ``found=False`` and the nominal weight split over the stance feet.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit
+
+from resadapt.control.qp import QPResult, QuadraticProgram
+
+_BIG = 1e30
+
+
+@njit(cache=True)
+def fill_grasp_map(r_world, out_g):
+    """G (6, 12): net force and moment about the trunk origin of the four foot forces."""
+    for leg in range(4):
+        c = 3 * leg
+        for i in range(3):
+            for j in range(3):
+                out_g[i, c + j] = 1.0 if i == j else 0.0
+        x, y, z = r_world[leg, 0], r_world[leg, 1], r_world[leg, 2]
+        out_g[3, c + 0] = 0.0
+        out_g[3, c + 1] = -z
+        out_g[3, c + 2] = y
+        out_g[4, c + 0] = z
+        out_g[4, c + 1] = 0.0
+        out_g[4, c + 2] = -x
+        out_g[5, c + 0] = -y
+        out_g[5, c + 1] = x
+        out_g[5, c + 2] = 0.0
+
+
+@njit(cache=True)
+def fill_qp(a, b, g_map, contact, pdd_des, q_weight, r_weight, fz_min, fz_max, out_m, out_h,
+            out_g, out_bu, out_bl):
+    """Cost and bounds of the stance QP (constraint matrix is constant, see ``friction_rows``)."""
+    # M = a G  (6 x 12)
+    for i in range(6):
+        for j in range(12):
+            s = 0.0
+            for k in range(6):
+                s += a[i, k] * g_map[k, j]
+            out_m[i, j] = s
+    # residual offset e = b - pdd_des
+    for j in range(12):
+        for k in range(j, 12):
+            s = 0.0
+            for i in range(6):
+                s += out_m[i, j] * q_weight[i] * out_m[i, k]
+            out_h[j, k] = s
+            out_h[k, j] = s
+        out_h[j, j] += r_weight
+        s = 0.0
+        for i in range(6):
+            s += out_m[i, j] * q_weight[i] * (b[i] - pdd_des[i])
+        out_g[j] = s
+    for leg in range(4):
+        for ax in range(2):
+            out_bu[3 * leg + ax] = _BIG
+            out_bl[3 * leg + ax] = -_BIG
+        if contact[leg]:
+            out_bl[3 * leg + 2] = fz_min
+            out_bu[3 * leg + 2] = fz_max
+        else:
+            out_bl[3 * leg + 2] = 0.0
+            out_bu[3 * leg + 2] = 0.0
+    for row in range(16):
+        out_bu[12 + row] = 0.0
+        out_bl[12 + row] = -_BIG
+
+
+def friction_rows(mu: float) -> np.ndarray:
+    """A (16, 12) with A f <= 0 the friction pyramid: +-f_x - mu f_z <= 0, +-f_y - mu f_z <= 0."""
+    a = np.zeros((16, 12))
+    for leg in range(4):
+        r, c = 4 * leg, 3 * leg
+        a[r, c], a[r, c + 2] = 1.0, -mu
+        a[r + 1, c], a[r + 1, c + 2] = -1.0, -mu
+        a[r + 2, c + 1], a[r + 2, c + 2] = 1.0, -mu
+        a[r + 3, c + 1], a[r + 3, c + 2] = -1.0, -mu
+    return a
+
+
+class StanceForceQP:
+    """Preallocated stance QP; ``solve(a, b, r_world, contact, pdd_des)`` -> foot forces (12,).
+
+    Forces are ground reaction forces on the robot, world frame [N].
+    """
+
+    def __init__(self, q_weight, r_weight: float, mu: float, fz_min: float, fz_max: float,
+                 fallback_weight_n: float):
+        import daqp  # noqa: F401  (fail early with a clear ImportError)
+
+        self.q_weight = np.ascontiguousarray(q_weight, dtype=float)
+        self.r_weight = float(r_weight)
+        self.mu = float(mu)
+        self.fz_min, self.fz_max = float(fz_min), float(fz_max)
+        self.fallback_weight_n = float(fallback_weight_n)
+        self.A = friction_rows(mu)
+        self.G = np.zeros((6, 12))
+        self.M = np.zeros((6, 12))
+        self.H = np.zeros((12, 12))
+        self.g = np.zeros(12)
+        self.bu = np.zeros(28)
+        self.bl = np.zeros(28)
+        self.sense = np.zeros(28, dtype=np.int32)
+        self.forces = np.zeros(12)
+        self.last_found = True
+        self.last_solve_time_s = 0.0
+
+    def build(self, a, b, r_world, contact, pdd_des) -> None:
+        fill_grasp_map(r_world, self.G)
+        fill_qp(a, b, self.G, contact, pdd_des, self.q_weight, self.r_weight, self.fz_min,
+                self.fz_max, self.M, self.H, self.g, self.bu, self.bl)
+
+    def qp(self) -> QuadraticProgram:
+        """The last built QP as an inspectable object (copies; bounds of +-1e30 become inf)."""
+
+        def clean(x):
+            x = x.copy()
+            x[np.abs(x) >= _BIG] = np.inf * np.sign(x[np.abs(x) >= _BIG])
+            return x
+
+        return QuadraticProgram(
+            H=self.H.copy(), g=self.g.copy(), A=self.A.copy(),
+            lower=clean(self.bl[12:]), upper=clean(self.bu[12:]),
+            lb=clean(self.bl[:12]), ub=clean(self.bu[:12]),
+        )
+
+    def solve(self, a, b, r_world, contact, pdd_des) -> QPResult:
+        """Build and solve; on failure ``forces`` holds the fallback (weight over stance feet)."""
+        import daqp
+
+        self.build(a, b, r_world, contact, pdd_des)
+        t0 = time.perf_counter()
+        try:
+            x, _fval, exitflag, _info = daqp.solve(self.H, self.g, self.A, self.bu, self.bl,
+                                                   self.sense)
+            found = (exitflag == 1 or exitflag == 2) and bool(np.isfinite(x).all())
+        except Exception:  # noqa: BLE001  (runtime failure is data, never raise in the loop)
+            x, found, exitflag = None, False, -99
+        dt = time.perf_counter() - t0
+        if found:
+            self.forces[:] = x
+        else:
+            self.fallback(contact)
+        self.last_found = found
+        self.last_solve_time_s = dt
+        return QPResult(found, self.forces, dt, f"daqp exitflag {exitflag}")
+
+    def fallback(self, contact) -> None:
+        """Safe command: the nominal weight shared equally, vertically, by the stance feet."""
+        self.forces[:] = 0.0
+        n = int(np.count_nonzero(contact))
+        if n:
+            for leg in range(4):
+                if contact[leg]:
+                    self.forces[3 * leg + 2] = self.fallback_weight_n / n
+
+
+def build_qp(a, b, r_world, contact, pdd_des, q_weight=(1, 1, 1, 10, 10, 1), r_weight=1e-4,
+             mu=0.45, fz_min=10.8, fz_max=1080.0) -> QuadraticProgram:
+    """The stance QP for the given model and state, as an inspectable object (for tests)."""
+    solver = StanceForceQP(q_weight, r_weight, mu, fz_min, fz_max, 0.0)
+    solver.build(np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float),
+                 np.ascontiguousarray(r_world, dtype=float), np.asarray(contact, dtype=bool),
+                 np.ascontiguousarray(pdd_des, dtype=float))
+    return solver.qp()

@@ -1,0 +1,61 @@
+"""The demo, developed and tested on the arm (the quadruped demo itself is a slow test)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import pytest
+
+from resadapt.experiments import demo
+
+
+def args(out, duration=0.3, no_video=True):
+    return argparse.Namespace(out=out, duration=duration, no_video=no_video)
+
+
+def test_demo_constants_name_the_quadruped_payload_run():
+    assert (demo.DEMO_ROBOT, demo.DEMO_SCENARIO, demo.DEMO_DURATION_S) == (
+        "quadruped", "payload-12kg", 10.0)
+
+
+def test_arm_demo_writes_runs_plot_and_report(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv(demo.ENV_ROBOT, "arm")
+    monkeypatch.setenv(demo.ENV_SCENARIO, "payload")
+    assert demo.demo_command(args(tmp_path / "d")) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert lines[0] == "arm payload, 0.3 s:"
+    assert lines[1].split()[:2] == ["controller", "result"]
+    assert lines[2].startswith("nominal") and lines[3].startswith("residual")
+    assert "tracked 0.30 s" in lines[3]
+    assert "report: " in lines[-1]
+    d = tmp_path / "d"
+    for name in ("report.md", "comparison.png", "comparison.pdf", "nominal/summary.json",
+                 "residual/summary.json", "residual/timeseries.png", "residual/report.md"):
+        assert (d / name).is_file(), name
+    report = (d / "report.md").read_text()
+    assert "| nominal | tracked" in report and "![comparison](comparison.png)" in report
+
+
+def test_demo_reports_an_unavailable_robot_clearly(tmp_path, monkeypatch):
+    import resadapt.robots as robots
+
+    def broken(name):
+        raise ImportError(f"cannot import name 'SPEC' from 'resadapt.robots.{name}'")
+
+    monkeypatch.setattr(robots, "get_robot", broken)
+    with pytest.raises(demo.DemoUnavailableError, match="the demo needs the quadruped robot"):
+        demo.run_demo(tmp_path / "d")
+    assert not (tmp_path / "d").exists()
+
+
+@pytest.mark.slow
+def test_full_quadruped_demo_under_three_minutes(tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv(demo.ENV_ROBOT, raising=False)
+    monkeypatch.delenv(demo.ENV_SCENARIO, raising=False)
+    start = time.monotonic()
+    assert demo.demo_command(args(tmp_path / "d", duration=None, no_video=False)) == 0
+    assert time.monotonic() - start < 180
+    assert (tmp_path / "d" / "residual" / "video.mp4").is_file()
+    print(capsys.readouterr().out)

@@ -1,0 +1,333 @@
+"""RABBIT: kinematics and dynamics vs finite differences, CLF decrease, gait, scenarios, walking."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from resadapt.control.bezier import bezier_eval, bezier_reference
+from resadapt.control.clf import RESCLF
+from resadapt.errors import ConfigError, UnknownChoiceError
+from resadapt.experiments.config import apply_overrides
+from resadapt.robots.biped import SPEC
+from resadapt.robots.biped import constants as C
+from resadapt.robots.biped.dynamics import stance_dofs, stance_foot_kernel
+from resadapt.robots.biped.gait import load_gait, output_kernel
+from resadapt.robots.biped.model import build_model
+from resadapt.sim.loop import run_loop
+
+
+def _has_learning() -> bool:
+    try:
+        import resadapt.learning as learning
+    except ImportError:
+        return False
+    return all(hasattr(learning, n) for n in ("ResidualModel", "make_learner",
+                                                "FiniteDifferenceAccel"))
+
+
+needs_learning = pytest.mark.skipif(not _has_learning(), reason="resadapt.learning not ready")
+
+
+def make(scenario="nominal", controller="nominal", **sets):
+    config = apply_overrides(SPEC.default_config(),
+                             {**SPEC.scenario(scenario).overrides, **sets})
+    return SPEC.build(config, controller, 0)
+
+
+def outputs(q, qd, stance=0, gait=None):
+    g = gait or load_gait()
+    y, dy, jy, jdq = np.zeros(4), np.zeros(4), np.zeros((4, 7)), np.zeros(4)
+    s, sdot = output_kernel(q, qd, stance, g.alpha, g.theta_start, g.theta_end, y, dy, jy, jdq,
+                            np.zeros((3, 4)))
+    return y, dy, jy, jdq, s
+
+
+def mid_stance_state(robot, steps=150):
+    for _ in range(steps):
+        robot.control()
+        robot.advance()
+    return robot.data.qpos.copy(), robot.data.qvel.copy()
+
+
+# -- maths ------------------------------------------------------------------------------------
+def test_bezier_matches_reference_and_derivatives():
+    rng = np.random.default_rng(0)
+    alpha = rng.normal(size=(4, 6))
+    v, d1, d2 = np.zeros(4), np.zeros(4), np.zeros(4)
+    h = 1e-5
+    for s in (0.1, 0.37, 0.9):
+        bezier_eval(alpha, s, v, d1, d2)
+        np.testing.assert_allclose(v, bezier_reference(alpha, s), atol=1e-12)
+        fd1 = (bezier_reference(alpha, s + h) - bezier_reference(alpha, s - h)) / (2 * h)
+        fd2 = (bezier_reference(alpha, s + h) - 2 * v + bezier_reference(alpha, s - h)) / h**2
+        np.testing.assert_allclose(d1, fd1, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(d2, fd2, rtol=1e-3, atol=1e-3)
+    bezier_eval(alpha, 1.5, v, d1, d2)  # held beyond the end
+    np.testing.assert_allclose(v, alpha[:, -1], atol=1e-12)
+    assert not d1.any() and not d2.any()
+
+
+def test_reference_gait_conversion_matches_initial_state():
+    g = load_gait()
+    y, *_ , s = outputs(g.q0, g.qd0)
+    assert abs(s) < 1e-3
+    np.testing.assert_allclose(y, 0.0, atol=2e-3)  # x0 lies on the constraint surface
+
+
+@pytest.mark.parametrize("stance", [0, 1])
+def test_output_jacobians_vs_finite_differences(stance):
+    g = load_gait()
+    rng = np.random.default_rng(stance)
+    q = g.q0.copy()
+    if stance == 1:  # mirror the legs so the left leg stands
+        q[[3, 4, 5, 6]] = q[[5, 6, 3, 4]]
+    q[2:] += 0.1 * (g.theta_end - g.theta_start)  # move into the interior of the step
+    qd = rng.normal(size=7)
+    y, dy, jy, jdq, s = outputs(q, qd, stance, g)
+    assert 0.05 < s < 0.95
+    h = 1e-6
+    yp = outputs(q + h * qd, qd, stance, g)[0]
+    ym = outputs(q - h * qd, qd, stance, g)[0]
+    np.testing.assert_allclose(dy, (yp - ym) / (2 * h), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(jy @ qd, dy, atol=1e-12)
+    h = 1e-4
+    ydd_fd = (outputs(q + h * qd, qd, stance, g)[0] - 2 * y
+              + outputs(q - h * qd, qd, stance, g)[0]) / h**2
+    np.testing.assert_allclose(jdq, ydd_fd, rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.parametrize("stance", [0, 1])
+def test_stance_foot_jacobian_vs_mujoco(stance):
+    model = build_model()
+    data = mujoco.MjData(model)
+    g = load_gait()
+    rng = np.random.default_rng(3)
+    data.qpos[:] = g.q0 + 0.1 * rng.normal(size=7)
+    data.qvel[:] = rng.normal(size=7)
+    mujoco.mj_forward(model, data)
+    jac, jdq = np.zeros((2, 7)), np.zeros(2)
+    r = C.FOOT_RADIUS_M
+    stance_foot_kernel(data.qpos, data.qvel, stance, C.FEMUR_LENGTH_M, C.TIBIA_LENGTH_M - r, r,
+                       jac, jdq)
+    site = model.site("right_toe" if stance == 0 else "left_toe").id
+    jp = np.zeros((3, 7))
+    mujoco.mj_jacSite(model, data, jp, None, site)
+    rolling = np.zeros(7)
+    hip, knee = stance_dofs(stance)[:2]
+    rolling[[2, hip, knee]] = r  # x row: centre minus r times the tibia angle
+    np.testing.assert_allclose(jac[0], jp[0] - rolling, atol=1e-10)
+    np.testing.assert_allclose(jac[1], jp[2], atol=1e-10)
+    # Jdot qd: second derivative of the site position along qd
+    def site_xz(q):
+        d = mujoco.MjData(model)
+        d.qpos[:] = q
+        mujoco.mj_kinematics(model, d)
+        return d.site_xpos[site][[0, 2]].copy()
+    h = 1e-4
+    q, qd = data.qpos.copy(), data.qvel.copy()
+    fd = (site_xz(q + h * qd) - 2 * site_xz(q) + site_xz(q - h * qd)) / h**2
+    np.testing.assert_allclose(jdq, fd, rtol=1e-4, atol=1e-4)
+
+
+def test_nominal_terms_solve_the_constrained_dynamics():
+    """a_bar u + b_bar equals J_y qdd + Jdot_y qd with qdd from the KKT system of MuJoCo's M, h."""
+    robot = make()
+    q, qd = mid_stance_state(robot)
+    stance = robot.stance
+    y, dy, jy, jdq, _ = outputs(q, qd, stance, robot.gait)
+    a, b = (x.copy() for x in robot.nominal.terms(q, qd, stance, jy, jdq))
+    nominal = robot.nominal
+    M = np.zeros((7, 7))
+    mujoco.mj_fullM(nominal.model, nominal.data, M)
+    h = nominal.data.qfrc_bias.copy()
+    B = np.zeros((7, 4))
+    for k, dof in enumerate(stance_dofs(stance)):
+        B[dof, k] = 1.0
+    jc, jcd = nominal.jac_c, nominal.jc_dqd
+    kkt = np.block([[M, -jc.T], [jc, np.zeros((2, 2))]])
+    for u in (np.zeros(4), np.array([10.0, -20.0, 5.0, 3.0])):
+        sol = np.linalg.solve(kkt, np.concatenate([B @ u - h, -jcd]))
+        np.testing.assert_allclose(a @ u + b, jy @ sol[:7] + jdq, rtol=1e-8, atol=1e-8)
+
+
+def test_nominal_terms_predict_the_simulated_plant():
+    """Mid-stance on the nominal plant, one control period: measured ydd ~ a_bar u + b_bar."""
+    robot = make()
+    mid_stance_state(robot)
+    errs, scale = [], []
+    for _ in range(50):
+        robot.control()
+        pred = robot._prev_a @ robot._prev_u + robot._prev_b
+        dy0 = robot._dy.copy()
+        robot.advance()
+        y, dy, *_ = outputs(robot.data.qpos, robot.data.qvel, robot.stance, robot.gait)
+        errs.append(np.abs((dy - dy0) / robot.control_period_s - pred).max())
+        scale.append(np.abs(pred).max())
+    assert np.median(errs) < 0.05 * np.median(scale) + 0.5
+
+
+# -- CLF-QP -------------------------------------------------------------------------------------
+def test_resclf_lie_derivatives_and_lqr_rate():
+    clf = RESCLF.design(4, eps=0.1)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        eta = rng.normal(size=8)
+        v, lfv, lgv = clf.lie_derivatives(eta)
+        P = clf.P_eps
+        assert v == pytest.approx(eta @ P @ eta)
+        assert lfv == pytest.approx(eta @ (clf.F.T @ P + P @ clf.F) @ eta)
+        np.testing.assert_allclose(lgv, 2 * eta @ P @ clf.G)
+        assert lfv + lgv @ (-clf.K_eps @ eta) <= -clf.rate * v + 1e-9
+
+
+def test_resclf_rejects_bad_eps():
+    with pytest.raises(ConfigError, match="eps"):
+        RESCLF.design(4, eps=0.0)
+
+
+def test_vdot_below_minus_cv_whenever_qp_succeeds_without_slack():
+    """Under the controller's model, V_dot <= -c V + slack on every solved step (1.5 steps)."""
+    robot = make()
+    checked = 0
+    for _ in range(600):
+        robot.control()
+        if robot._found:
+            eta = robot._eta
+            vdot = robot.qp.vdot(eta, robot._prev_a, robot._prev_b, robot._u)
+            v = robot.qp.V
+            slack = max(robot._slack, 0.0)
+            assert vdot <= -robot.qp.clf.rate * v + slack + 1e-6 * (1.0 + v)
+            if slack <= 1e-3 * (1.0 + v):
+                checked += 1
+        assert np.all(np.abs(robot._u) <= robot.config.torque_limit + 1e-6)
+        robot.advance()
+    assert checked > 50
+
+
+def test_failed_qp_falls_back_and_counts(monkeypatch):
+    import resadapt.robots.biped.clf_qp as clf_qp
+    from resadapt.control.qp import QPResult
+
+    robot = make()
+    monkeypatch.setattr(clf_qp, "solve_qp", lambda qp, solver="daqp": QPResult(False, None, 0.0))
+    robot.control()
+    assert robot.qp_failures == 1
+    assert np.all(np.isfinite(robot.data.ctrl))
+    assert np.all(np.abs(robot.data.ctrl) <= robot.config.torque_limit)
+
+
+# -- config, plant variants, falls ---------------------------------------------------------
+def test_scenarios_and_overrides_change_the_plant():
+    assert set(SPEC.scenarios) == {"nominal", "mass2x", "input-half", "torso4x", "right-leg4x"}
+    assert SPEC.default_scenario == "nominal" and SPEC.default_duration_s == 20.0
+    base = make().model.body_mass.copy()
+    np.testing.assert_allclose(make("mass2x").model.body_mass, 2 * base)
+    torso = make("torso4x").model
+    assert torso.body_mass[torso.body("torso").id] == pytest.approx(4 * C.TORSO_MASS_KG)
+    leg = make("right-leg4x").model
+    assert leg.body_mass[leg.body("right_tibia").id] == pytest.approx(4 * C.TIBIA_MASS_KG)
+    assert leg.body_mass[leg.body("left_tibia").id] == pytest.approx(C.TIBIA_MASS_KG)
+    assert make("input-half").model.actuator_gear[0, 0] == pytest.approx(0.5)
+    cfg = apply_overrides(SPEC.default_config(), {"mass_scale.left_femur": "3", "friction": "0.7",
+                                                  "torque_limit": "inf", "clf.eps": "0.05"})
+    assert cfg.mass_scale.body_scale() == (1.0, 1.0, 1.0, 3.0, 1.0)
+    robot = SPEC.build(cfg, "nominal", 0)
+    assert not robot.model.actuator_ctrllimited.any()
+    assert robot.model.geom_friction[robot.model.geom("left_foot").id, 0] == pytest.approx(0.7)
+    # the controller's model is always nominal
+    np.testing.assert_allclose(make("mass2x").nominal.model.body_mass, base)
+
+
+@pytest.mark.parametrize("key,value", [("mass_scale", "-1"), ("clf.eps", "0"),
+                                       ("torque_limit", "0"), ("impact_skip_steps", "0")])
+def test_bad_values_raise_config_error(key, value):
+    with pytest.raises(ConfigError):
+        apply_overrides(SPEC.default_config(), {key: value})
+
+
+def test_unknown_key_and_controller_name_the_choices():
+    with pytest.raises(UnknownChoiceError, match="mass_scale.torso"):
+        apply_overrides(SPEC.default_config(), {"mass_scale.head": "2"})
+    with pytest.raises(UnknownChoiceError, match="residual"):
+        SPEC.build(SPEC.default_config(), "pid", 0)
+
+
+def test_fall_detection():
+    robot = make()
+    q = robot.gait.q0.copy()
+    q[C.IPITCH] = 1.0
+    robot.reset_state(q, robot.gait.qd0)
+    assert "pitch" in robot.fall_reason()
+    robot = make()
+    robot.data.qpos[C.IZ] = 0.3
+    assert "height" in robot.fall_reason()
+
+
+def test_record_channels_have_fixed_shapes():
+    robot = make()
+    robot.control()
+    rec = robot.record()
+    for key in ("t", "V", "torso_pitch", "hip_x", "hip_z", "stance", "phase",
+                "residual_weight_norm", "residual_bias_norm", "qp_found"):
+        assert np.ndim(rec[key]) == 0, key
+    for key in ("y", "dy", "torque"):
+        assert np.shape(rec[key]) == (4,), key
+    assert robot.camera_body in [robot.model.body(i).name for i in range(robot.model.nbody)]
+
+
+# -- walking -------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def nominal_walk():
+    robot = make()
+    return robot, run_loop(robot, 3.0)
+
+
+def test_short_nominal_walk(nominal_walk):
+    robot, result = nominal_walk
+    assert not result.fell, result.fall_reason
+    m = robot.metrics(result.series)
+    assert set(m) == {"steps", "rms_output_error", "rms_torque", "peak_torque",
+                      "mean_forward_speed"}
+    assert m["steps"] >= 6
+    assert m["mean_forward_speed"] == pytest.approx(robot.gait.speed_mps, rel=0.25)
+    assert robot.qp_failures == 0
+    assert np.all(np.isfinite(result.series["torque"]))
+
+
+def test_reference_gait_is_a_periodic_orbit(nominal_walk):
+    """Impact to impact (the Poincare map): step time and pre-impact speed settle."""
+    _, result = nominal_walk
+    s = result.series
+    impacts = np.flatnonzero(np.diff(s["stance"]) != 0) + 1
+    durations = np.diff(s["t"][impacts])
+    assert np.ptp(durations[-3:]) < 0.01
+    assert durations[-1] == pytest.approx(load_gait().step_time_s, rel=0.1)
+    vx = s["hip_vx"][impacts - 1]
+    assert abs(vx[-1] - vx[-3]) < 0.02
+    # impact (near) invariance: the first samples of each step stay close to the constraints
+    assert np.max(np.abs(s["y"][impacts[1:] + 1])) < 0.05
+
+
+def test_fall_is_reported_and_stops_the_loop():
+    robot = make("mass2x")
+    result = run_loop(robot, 3.0)
+    assert result.fell and result.survived_s < 3.0
+    assert result.fall_reason
+
+
+@needs_learning
+def test_short_residual_walk_on_mass2x():
+    robot = make("mass2x", "residual")
+    result = run_loop(robot, 2.5)
+    assert not result.fell, result.fall_reason
+    assert result.series["residual_weight_norm"][-1] > 0.0
+
+
+def test_plot_comparison_writes_a_file(nominal_walk, tmp_path):
+    from resadapt.robots.biped.plots import plot_comparison
+
+    _, result = nominal_walk
+    out = plot_comparison({"nominal": result.series}, tmp_path / "cmp.png")
+    assert out.exists() and out.stat().st_size > 1000

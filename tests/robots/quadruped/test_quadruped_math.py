@@ -1,0 +1,168 @@
+"""Numerical checks of the quadruped's pieces: kinematics, QP, gait, estimator, payload."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from resadapt.control.gait import PeriodicGait
+from resadapt.control.qp import solve_qp
+from resadapt.robots.quadruped import constants as c
+from resadapt.robots.quadruped.estimator import MovingAverage, quat_to_rot
+from resadapt.robots.quadruped.kinematics import foot_jacobians, foot_positions, inverse_kinematics
+from resadapt.robots.quadruped.model import load_plant, set_payload_mass
+from resadapt.robots.quadruped.stance_qp import build_qp, fill_grasp_map
+
+RNG = np.random.default_rng(0)
+
+
+def _random_pose(rng, n=1):
+    base = np.tile(c.STANDING_POSE, 4)
+    return base + rng.uniform(-0.3, 0.3, size=(n, 12))
+
+
+def test_plant_mass_matches_urdf():
+    model, _ = load_plant()
+    assert model.body_mass.sum() == pytest.approx(c.PLANT_MASS_KG, abs=1e-4)
+    assert 12.3 < c.PLANT_MASS_KG < 12.6
+
+
+@pytest.mark.parametrize("q", list(_random_pose(RNG, 5)), ids=lambda q: f"q0={q[0]:.2f}")
+def test_foot_positions_match_mujoco(q):
+    model, data = load_plant()
+    data.qpos[3] = 1.0
+    data.qpos[7:] = q
+    mujoco.mj_forward(model, data)
+    feet = foot_positions(q)
+    for leg, name in enumerate(c.LEG_NAMES):
+        site = data.site(f"{name}_foot").xpos - data.qpos[:3]
+        np.testing.assert_allclose(feet[leg], site, atol=1e-9)
+
+
+@pytest.mark.parametrize("q", list(_random_pose(RNG, 5)), ids=lambda q: f"q0={q[0]:.2f}")
+def test_jacobian_matches_finite_differences(q):
+    jac = foot_jacobians(q)
+    eps = 1e-6
+    for k in range(12):
+        dq = np.zeros(12)
+        dq[k] = eps
+        numeric = (foot_positions(q + dq) - foot_positions(q - dq)) / (2 * eps)
+        np.testing.assert_allclose(jac[k // 3][:, k % 3], numeric[k // 3], atol=1e-7)
+
+
+def test_jacobian_matches_mujoco():
+    model, data = load_plant()
+    q = _random_pose(RNG)[0]
+    data.qpos[3] = 1.0
+    data.qpos[7:] = q
+    mujoco.mj_forward(model, data)
+    jac = foot_jacobians(q)
+    jp = np.zeros((3, model.nv))
+    for leg, name in enumerate(c.LEG_NAMES):
+        mujoco.mj_jacSite(model, data, jp, None, data.site(f"{name}_foot").id)
+        np.testing.assert_allclose(jac[leg], jp[:, 6 + 3 * leg: 9 + 3 * leg], atol=1e-9)
+
+
+@pytest.mark.parametrize("q", list(_random_pose(RNG, 8)), ids=lambda q: f"q1={q[1]:.2f}")
+def test_ik_round_trip(q):
+    np.testing.assert_allclose(inverse_kinematics(foot_positions(q)), q, atol=1e-9)
+
+
+def _stance_state(contact):
+    feet = np.array([[0.18, -0.13, -0.24], [0.18, 0.13, -0.24], [-0.18, -0.13, -0.24],
+                     [-0.18, 0.13, -0.24]])
+    a = np.zeros((6, 6))
+    a[:3, :3] = np.eye(3) / c.NOMINAL_MASS_KG
+    a[3:, 3:] = np.linalg.inv(c.NOMINAL_INERTIA_BODY)
+    b = np.array([0, 0, -9.81, 0, 0, 0.0])
+    return feet, a, b, np.asarray(contact, dtype=bool)
+
+
+@pytest.mark.parametrize("contact", [(1, 1, 1, 1), (1, 0, 0, 1), (0, 1, 1, 0), (1, 1, 1, 0)],
+                         ids=str)
+@pytest.mark.parametrize("pdd_des", [np.zeros(6), np.array([1.0, -0.5, 0.5, 0.5, -1.0, 0.2]),
+                                     np.array([10.0, 10.0, -5.0, 20.0, 20.0, -20.0])],
+                         ids=["rest", "small", "large"])
+def test_qp_forces_in_friction_pyramid(contact, pdd_des):
+    feet, a, b, contact = _stance_state(contact)
+    qp = build_qp(a, b, feet, contact, pdd_des, mu=0.45)
+    res = solve_qp(qp)
+    assert res.found
+    f = res.x.reshape(4, 3)
+    assert qp.violation(res.x) < 1e-6
+    for leg in range(4):
+        if contact[leg]:
+            assert np.all(np.abs(f[leg, :2]) <= 0.45 * f[leg, 2] + 1e-6)
+            assert 10.8 - 1e-6 <= f[leg, 2] <= 1080.0 + 1e-6
+        else:
+            np.testing.assert_allclose(f[leg], 0.0, atol=1e-7)
+
+
+def test_qp_meets_feasible_wrench_on_four_feet():
+    """With four feet and a modest target the wrench is reachable: forces produce pdd_des."""
+    feet, a, b, contact = _stance_state((1, 1, 1, 1))
+    pdd_des = np.array([0.5, -0.3, 0.4, 0.3, -0.2, 0.1])
+    qp = build_qp(a, b, feet, contact, pdd_des, r_weight=1e-8)
+    res = solve_qp(qp)
+    g = np.zeros((6, 12))
+    fill_grasp_map(feet, g)
+    np.testing.assert_allclose(a @ g @ res.x + b, pdd_des, atol=1e-3)
+
+
+def test_qp_fast_path_matches_generic_solver():
+    from resadapt.robots.quadruped.stance_qp import StanceForceQP
+
+    feet, a, b, contact = _stance_state((1, 0, 0, 1))
+    pdd = np.array([2.0, 0.5, 1.0, 1.0, 2.0, -1.0])
+    fast = StanceForceQP((1, 1, 1, 10, 10, 1), 1e-4, 0.45, 10.8, 1080.0, 108.0)
+    out = fast.solve(a, b, feet, contact, pdd)
+    ref = solve_qp(build_qp(a, b, feet, contact, pdd), solver="quadprog")
+    assert out.found and ref.found
+    np.testing.assert_allclose(out.x, ref.x, atol=1e-5)
+
+
+def test_qp_infeasible_falls_back_without_raising():
+    from resadapt.robots.quadruped.stance_qp import StanceForceQP
+
+    feet, a, b, contact = _stance_state((1, 1, 1, 1))
+    qp = StanceForceQP((1, 1, 1, 10, 10, 1), 1e-4, 0.45, 50.0, 10.0, 100.0)  # fz_min > fz_max
+    out = qp.solve(a, b, feet, contact, np.zeros(6))
+    assert not out.found
+    np.testing.assert_allclose(qp.forces[2::3], 25.0)
+
+
+def test_trot_schedule():
+    gait = PeriodicGait.trot(0.5, 0.6)
+    stance_time = np.zeros(4)
+    for i in range(250):
+        gait.update(i * 0.002)
+        stance_time += gait.in_stance * 0.002
+        assert gait.in_stance[0] == gait.in_stance[3] and gait.in_stance[1] == gait.in_stance[2]
+        assert gait.in_stance.sum() >= 2
+    np.testing.assert_allclose(stance_time, 0.3, atol=0.005)
+
+
+def test_payload_mass_changes_gravity_load():
+    model, data = load_plant()
+    pid = model.body("payload").id
+    data.qpos[3] = 1.0
+    data.qpos[7:] = np.tile(c.STANDING_POSE, 4)
+    loads = []
+    for mass in (0.0, 10.0):
+        set_payload_mass(model, pid, mass)
+        mujoco.mj_forward(model, data)
+        loads.append(data.qfrc_bias[2])  # vertical gravity load on the free joint [N]
+    assert loads[1] - loads[0] == pytest.approx(10.0 * 9.81, rel=1e-6)
+
+
+def test_moving_average_and_rotation():
+    avg = MovingAverage(3, 4)
+    for x in range(10):
+        out = avg.push(np.full(3, float(x)))
+    np.testing.assert_allclose(out, np.mean([6, 7, 8, 9]))
+    rot = np.zeros((3, 3))
+    angle = 0.3
+    quat_to_rot(np.array([np.cos(angle / 2), 0, 0, np.sin(angle / 2)]), rot)
+    np.testing.assert_allclose(rot[:2, :2], [[np.cos(angle), -np.sin(angle)],
+                                             [np.sin(angle), np.cos(angle)]], atol=1e-12)
