@@ -310,3 +310,26 @@ def test_ray_missing_gives_an_install_hint(tmp_path, monkeypatch):
     spec, _ = load_spec(write(tmp_path, TINY))
     with pytest.raises(ConfigError, match=r"pip install 'resadapt\[ray\]'"):
         run_sweep(spec, tmp_path / "s", executor="ray", quiet=True, stream=sys.stderr)
+
+
+def test_progress_line_counts_failures_and_eta():
+    import io
+
+    from resadapt.experiments.progress import Progress, format_duration
+
+    stream = io.StringIO()
+    progress = Progress(4, already_done=1, stream=stream, label="sweep x")
+    progress.begin()
+    progress.update("abc", "ok")
+    progress.update("def", "failed", "RuntimeError: boom")
+    progress.end()
+    text = stream.getvalue()
+    assert text.startswith("\rsweep x [") and text.endswith("\n")
+    assert "3/4 cells, 1 failed" in text and "ETA" in text
+    quiet = io.StringIO()
+    q = Progress(2, quiet=True, stream=quiet, label="s")
+    q.begin()
+    q.update("abc", "failed", "RuntimeError: boom")
+    assert quiet.getvalue().splitlines() == ["s: 2 cells, 0 already done",
+                                             "s: 1/2 abc failed RuntimeError: boom"]
+    assert format_duration(3725) == "1h02m05s" and format_duration(float("nan")) == "?"

@@ -112,7 +112,7 @@ def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO
              duration_s: float | None = DEMO_DURATION_S, video: bool = True,
              log=None) -> DemoResult:
     """Run the baseline and the residual controller, write plots, videos and the report."""
-    from resadapt.experiments.plots import plot_comparison, plot_run
+    from resadapt.experiments.plots import plot_comparison
     from resadapt.experiments.report import _md_table, report_run
 
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
@@ -136,7 +136,6 @@ def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO
                 f"the demo's {robot} {controller} controller cannot be built: {exc}") from None
         run_dir = out_dir / controller
         save_run(outcome, request, run_dir)
-        plot_run(run_dir, outcome.series, outcome.summary)
         outcomes[controller] = outcome
 
     messages: list[str] = []
@@ -149,7 +148,7 @@ def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO
         for m in messages:
             log(f"demo: {m}")
     for controller in DEMO_CONTROLLERS:
-        report_run(out_dir / controller)
+        report_run(out_dir / controller)  # its plots and report.md (and links the video)
 
     comparison = plot_comparison(
         out_dir, [(c, o.series, o.summary) for c, o in outcomes.items()])

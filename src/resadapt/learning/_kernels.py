@@ -51,10 +51,8 @@ from resadapt.learning._layout import (
     RO_PZ,
     RO_T,
     RO_W,
-    S_D,
     S_HEAD,
     S_K,
-    S_M,
     S_MIN,
     S_N,
     S_REBUILD_EVERY,
@@ -66,7 +64,7 @@ from resadapt.learning._layout import (
     SC_SLL,
 )
 
-_OPTS = {"cache": True, "_nrt": False}
+_OPTS = {"cache": True, "_nrt": False, "error_model": "numpy"}
 _SIGS = [
     "int64(float64[::1], float64[::1], float64[::1], int64[::1])",
     "int64(float64[:], float64[:], float64[::1], int64[::1])",
@@ -284,7 +282,7 @@ def window_step(u, y, f, s, m, d):
     return 1
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def window_kernel(m: int, d: int):
     """``learn(u, y, f, s)``: ``window_step`` compiled for sizes m, d.
 

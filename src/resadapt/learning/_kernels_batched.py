@@ -17,24 +17,36 @@ from numba import njit, prange
 
 from resadapt.learning._layout import MAX_ABS
 
-_OPTS = {"cache": True, "_nrt": False}
+_OPTS = {"cache": True, "_nrt": False, "error_model": "numpy"}
 
-# order of the arrays in the state tuple (see BatchedSlidingWindowRidge._allocate)
-STATE_FIELDS = (
-    "u_ring", "label_ring",          # (N, k, m), (N, k, d)
-    "mu", "nu",                      # (m, N), (d, N)
-    "cuu", "cul",                    # (m, m, N), (m, d, N)
-    "sll", "churn_u", "churn_l",     # (N,)
-    "weight", "bias",                # (d, m, N), (d, N)
-    "n", "head", "since", "rejected", "rebuilds",   # (N,) int64
-)
-WORK_FIELDS = (
-    "x_old", "x_new", "dx", "dinv",  # (m, N)
-    "y_old", "y_new", "dy", "bias_work",  # (d, N)
-    "gram", "rhs",                   # (m, m, N), (m, d, N)
-    "c_rem", "i_rem", "c_add", "i_add", "n_eff", "tol",  # (N,)
-    "solve",                         # (N,) int64 flag
-)
+# Arrays of the state and workspace tuples, in order, with their shapes (N robots last).
+STATE_FIELDS = {
+    "u_ring": "kmN", "label_ring": "kdN",
+    "mu": "mN", "nu": "dN", "cuu": "mmN", "cul": "mdN",
+    "sll": "N", "churn_u": "N", "churn_l": "N",
+    "weight": "dmN", "bias": "dN",
+    "n": "iN", "head": "iN", "since": "iN", "rejected": "iN", "rebuilds": "iN",
+}
+WORK_FIELDS = {
+    "x_old": "mN", "x_new": "mN", "dx_old": "mN", "dx_new": "mN",
+    "cdx_old": "mN", "cdx_new": "mN", "dinv": "mN",
+    "y_old": "dN", "y_new": "dN", "dy_old": "dN", "dy_new": "dN", "cdy": "dN",
+    "bias_work": "dN",
+    "gram": "mmN", "rhs": "mdN",
+    "c_rem": "N", "i_rem": "N", "c_add": "N", "i_add": "N", "n_eff": "N", "tol": "N",
+    "cb": "N", "shrink": "N", "trace": "N",
+    "ok": "iN", "solve": "iN",
+}
+
+
+def allocate(n: int, m: int, d: int, k: int, fields: dict) -> tuple:
+    """Zeroed arrays for ``fields`` (shape codes: k m d N, a leading i = int64)."""
+    sizes = {"k": k, "m": m, "d": d, "N": n}
+    out = []
+    for code in fields.values():
+        dtype = np.int64 if code.startswith("i") else np.float64
+        out.append(np.zeros(tuple(sizes[c] for c in code.lstrip("i")), dtype=dtype))
+    return tuple(out)
 
 
 @njit(**_OPTS)
@@ -55,9 +67,9 @@ def _rebuild_robot(r, u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_
         nu[j, r] = 0.0
     for t in range(n):
         for i in range(m):
-            mu[i, r] += u_ring[r, t, i]
+            mu[i, r] += u_ring[t, i, r]
         for j in range(d):
-            nu[j, r] += label_ring[r, t, j]
+            nu[j, r] += label_ring[t, j, r]
     for i in range(m):
         mu[i, r] /= n
     for j in range(d):
@@ -70,9 +82,9 @@ def _rebuild_robot(r, u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_
     acc = 0.0
     for t in range(n):
         for i in range(m):
-            dx[i, r] = u_ring[r, t, i] - mu[i, r]
+            dx[i, r] = u_ring[t, i, r] - mu[i, r]
         for j in range(d):
-            e = label_ring[r, t, j] - nu[j, r]
+            e = label_ring[t, j, r] - nu[j, r]
             dy[j, r] = e
             acc += e * e
         for i in range(m):
@@ -86,120 +98,97 @@ def _rebuild_robot(r, u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_
     churn_l[r] = 0.0
 
 
-@njit(**_OPTS)
-def _rank_one(r0, r1, coef, inv, x_in, y_in, mu, nu, cuu, cul, sll, churn_u, churn_l, dx, dy,
-              sign, m, d):
-    """Centered rank-one add (sign +1) or removal (sign -1) with per-robot coefficients."""
-    nr = r1 - r0
-    c = coef[r0:r1]
-    iv = inv[r0:r1]
-    cu = churn_u[r0:r1]
-    cl = churn_l[r0:r1]
-    sl = sll[r0:r1]
-    for i in range(m):
-        xi, mi, di = x_in[i, r0:r1], mu[i, r0:r1], dx[i, r0:r1]
-        for r in range(nr):
-            e = xi[r] - mi[r]
-            di[r] = e
-            if sign > 0:
-                mi[r] += e * iv[r]
-            else:
-                mi[r] -= e * iv[r]
-            cu[r] += c[r] * e * e
-    for j in range(d):
-        yj, nj, dj = y_in[j, r0:r1], nu[j, r0:r1], dy[j, r0:r1]
-        for r in range(nr):
-            e = yj[r] - nj[r]
-            dj[r] = e
-            if sign > 0:
-                nj[r] += e * iv[r]
-            else:
-                nj[r] -= e * iv[r]
-            e = c[r] * e * e
-            cl[r] += e
-            if sign > 0:
-                sl[r] += e
-            else:
-                sl[r] -= e
-    for i in range(m):
-        di = dx[i, r0:r1]
-        for j in range(i + 1):
-            cij, dj = cuu[i, j, r0:r1], dx[j, r0:r1]
-            if sign > 0:
-                for r in range(nr):
-                    cij[r] += c[r] * di[r] * dj[r]
-            else:
-                for r in range(nr):
-                    cij[r] -= c[r] * di[r] * dj[r]
-        for j in range(d):
-            xij, ej = cul[i, j, r0:r1], dy[j, r0:r1]
-            if sign > 0:
-                for r in range(nr):
-                    xij[r] += c[r] * di[r] * ej[r]
-            else:
-                for r in range(nr):
-                    xij[r] -= c[r] * di[r] * ej[r]
+@njit(inline="always", **_OPTS)
+def _fms1(out, a, b, nr):
+    """out -= a * b (element-wise over robots)."""
+    for r in range(nr):
+        out[r] -= a[r] * b[r]
+
+
+@njit(inline="always", **_OPTS)
+def _fms4(out, a0, b0, a1, b1, a2, b2, a3, b3, nr):
+    """Four ``_fms1`` in one pass: same rounding, a quarter of the loads and stores of out."""
+    for r in range(nr):
+        out[r] = (((out[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r]) - a3[r] * b3[r]
 
 
 @njit(**_OPTS)
 def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_work, n_eff, tol,
-                solve, m, d, ridge, lb, rtol):
-    """``_kernels._solve`` for robots r0..r1, publishing only where ``solve`` is set."""
+                cbias, shrink, solve, m, d, ridge, lb, rtol):
+    """``_kernels._solve`` for robots r0..r1, publishing only where ``solve`` is set.
+
+    Every sum of products runs in the same order as in the single-robot kernel (q = 0, 1, ...),
+    up to four terms per pass over the robots.
+    """
     nr = r1 - r0
-    ne = n_eff[r0:r1]
-    tl = tol[r0:r1]
+    ne, tl, cbr, sh = n_eff[r0:r1], tol[r0:r1], cbias[r0:r1], shrink[r0:r1]
     for r in range(nr):
         tl[r] = 0.0
+        cbr[r] = ne[r] * lb / (ne[r] + lb)
+        sh[r] = ne[r] / (ne[r] + lb)
+    for i in range(m):
+        cii, mi = cuu[i, i, r0:r1], mu[i, r0:r1]
+        for r in range(nr):
+            g = (cii[r] + (cbr[r] * mi[r]) * mi[r]) + ridge
+            if g > tl[r]:
+                tl[r] = g
+    for r in range(nr):
+        tl[r] *= rtol
+    # Cholesky, row by row; the first pass over each entry also builds it
     for i in range(m):
         mi = mu[i, r0:r1]
         for j in range(i + 1):
             gij, cij, mj = gram[i, j, r0:r1], cuu[i, j, r0:r1], mu[j, r0:r1]
-            for r in range(nr):
-                cb = ne[r] * lb / (ne[r] + lb)
-                gij[r] = cij[r] + (cb * mi[r]) * mj[r]
-        gii = gram[i, i, r0:r1]
-        for r in range(nr):
-            gii[r] += ridge
-            if gii[r] > tl[r]:
-                tl[r] = gii[r]
-        for j in range(d):
-            zij, xij, nj = rhs[i, j, r0:r1], cul[i, j, r0:r1], nu[j, r0:r1]
-            for r in range(nr):
-                cb = ne[r] * lb / (ne[r] + lb)
-                zij[r] = xij[r] + (cb * mi[r]) * nj[r]
-    for r in range(nr):
-        tl[r] *= rtol
-    for i in range(m):
-        for j in range(i):
-            gij, dj = gram[i, j, r0:r1], dinv[j, r0:r1]
-            for q in range(j):
-                giq, gjq = gram[i, q, r0:r1], gram[j, q, r0:r1]
+            if j == i:
                 for r in range(nr):
-                    gij[r] -= giq[r] * gjq[r]
-            for r in range(nr):
-                gij[r] *= dj[r]
-        gii, di = gram[i, i, r0:r1], dinv[i, r0:r1]
-        for q in range(i):
-            giq = gram[i, q, r0:r1]
-            for r in range(nr):
-                gii[r] -= giq[r] * giq[r]
-        for r in range(nr):
-            a = gii[r]
-            if not a > tl[r]:
-                a = tl[r]
-            lii = np.sqrt(a)
-            gii[r] = lii
-            di[r] = 1.0 / lii
+                    gij[r] = (cij[r] + (cbr[r] * mi[r]) * mj[r]) + ridge
+            else:
+                for r in range(nr):
+                    gij[r] = cij[r] + (cbr[r] * mi[r]) * mj[r]
+            q = 0
+            while q + 4 <= j:
+                _fms4(gij, gram[i, q, r0:r1], gram[j, q, r0:r1],
+                      gram[i, q + 1, r0:r1], gram[j, q + 1, r0:r1],
+                      gram[i, q + 2, r0:r1], gram[j, q + 2, r0:r1],
+                      gram[i, q + 3, r0:r1], gram[j, q + 3, r0:r1], nr)
+                q += 4
+            while q < j:
+                _fms1(gij, gram[i, q, r0:r1], gram[j, q, r0:r1], nr)
+                q += 1
+            if j < i:
+                dj = dinv[j, r0:r1]
+                for r in range(nr):
+                    gij[r] *= dj[r]
+            else:
+                di = dinv[i, r0:r1]
+                for r in range(nr):
+                    a = gij[r]
+                    if not a > tl[r]:
+                        a = tl[r]
+                    lii = np.sqrt(a)
+                    gij[r] = lii
+                    di[r] = 1.0 / lii
+    # forward substitution (building the right-hand side on the first pass)
     for i in range(m):
-        di = dinv[i, r0:r1]
+        di, mi = dinv[i, r0:r1], mu[i, r0:r1]
         for c in range(d):
-            zic = rhs[i, c, r0:r1]
-            for q in range(i):
-                giq, zqc = gram[i, q, r0:r1], rhs[q, c, r0:r1]
-                for r in range(nr):
-                    zic[r] -= giq[r] * zqc[r]
+            zic, xic, nc = rhs[i, c, r0:r1], cul[i, c, r0:r1], nu[c, r0:r1]
+            for r in range(nr):
+                zic[r] = xic[r] + (cbr[r] * mi[r]) * nc[r]
+            q = 0
+            while q + 4 <= i:
+                _fms4(zic, gram[i, q, r0:r1], rhs[q, c, r0:r1],
+                      gram[i, q + 1, r0:r1], rhs[q + 1, c, r0:r1],
+                      gram[i, q + 2, r0:r1], rhs[q + 2, c, r0:r1],
+                      gram[i, q + 3, r0:r1], rhs[q + 3, c, r0:r1], nr)
+                q += 4
+            while q < i:
+                _fms1(zic, gram[i, q, r0:r1], rhs[q, c, r0:r1], nr)
+                q += 1
             for r in range(nr):
                 zic[r] *= di[r]
+    # back substitution, publishing the weight and accumulating the bias on the way
+    sv = solve[r0:r1]
     for c in range(d):
         bw, nc = bias_work[c, r0:r1], nu[c, r0:r1]
         for r in range(nr):
@@ -208,27 +197,59 @@ def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_wo
         di, mi = dinv[i, r0:r1], mu[i, r0:r1]
         for c in range(d):
             zic = rhs[i, c, r0:r1]
-            for q in range(i + 1, m):
-                gqi, zqc = gram[q, i, r0:r1], rhs[q, c, r0:r1]
-                for r in range(nr):
-                    zic[r] -= gqi[r] * zqc[r]
-            bw = bias_work[c, r0:r1]
+            q = i + 1
+            while q + 4 <= m:
+                _fms4(zic, gram[q, i, r0:r1], rhs[q, c, r0:r1],
+                      gram[q + 1, i, r0:r1], rhs[q + 1, c, r0:r1],
+                      gram[q + 2, i, r0:r1], rhs[q + 2, c, r0:r1],
+                      gram[q + 3, i, r0:r1], rhs[q + 3, c, r0:r1], nr)
+                q += 4
+            while q < m:
+                _fms1(zic, gram[q, i, r0:r1], rhs[q, c, r0:r1], nr)
+                q += 1
+            bw, wci = bias_work[c, r0:r1], weight[c, i, r0:r1]
             for r in range(nr):
                 z = zic[r] * di[r]
                 zic[r] = z
                 bw[r] -= z * mi[r]
-    sv = solve[r0:r1]
+                if sv[r]:
+                    wci[r] = z
     for c in range(d):
         bw, bc = bias_work[c, r0:r1], bias[c, r0:r1]
         for r in range(nr):
-            shrink = ne[r] / (ne[r] + lb)
             if sv[r]:
-                bc[r] = bw[r] * shrink
-        for i in range(m):
-            wci, zic = weight[c, i, r0:r1], rhs[i, c, r0:r1]
+                bc[r] = bw[r] * sh[r]
+
+
+@njit(**_OPTS)
+def _means(r0, r1, x_in, mu, dev, cdev, coef, inv, churn, scatter, sign, n_rows):
+    """Welford mean step for each row: dev = x - mu, mu += sign dev inv, cdev = coef dev.
+
+    ``churn`` += coef dev^2 row after row; ``scatter`` (the label scatter trace; empty for the
+    inputs) gets the same terms with ``sign``.
+    """
+    nr = r1 - r0
+    c, iv, ch = coef[r0:r1], inv[r0:r1], churn[r0:r1]
+    for i in range(n_rows):
+        xi, mi, di, ci = x_in[i, r0:r1], mu[i, r0:r1], dev[i, r0:r1], cdev[i, r0:r1]
+        for r in range(nr):
+            e = xi[r] - mi[r]
+            di[r] = e
+            if sign > 0:
+                mi[r] += e * iv[r]
+            else:
+                mi[r] -= e * iv[r]
+            ce = c[r] * e
+            ci[r] = ce
+            ch[r] += ce * e
+        if scatter.shape[0] > 0:
+            sl = scatter[r0:r1]
             for r in range(nr):
-                if sv[r]:
-                    wci[r] = zic[r]
+                e2 = ci[r] * di[r]
+                if sign > 0:
+                    sl[r] += e2
+                else:
+                    sl[r] -= e2
 
 
 @njit(**_OPTS)
@@ -236,25 +257,29 @@ def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_sample
                 rebuild_every, ridge, lb, ratio, rtol):
     (u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_l, weight, bias,
      n, head, since, rejected, rebuilds) = state
-    (x_old, x_new, dx, dinv, y_old, y_new, dy, bias_work, gram, rhs,
-     c_rem, i_rem, c_add, i_add, n_eff, tol, solve) = work
-    any_solve = False
-    # per robot: accept or refuse, coefficients, old and new samples, ring-buffer write
+    (x_old, x_new, dx_old, dx_new, cdx_old, cdx_new, dinv,
+     y_old, y_new, dy_old, dy_new, cdy, bias_work, gram, rhs,
+     c_rem, i_rem, c_add, i_add, n_eff, tol, cbias, shrink, trace, ok, solve) = work
+    nr = r1 - r0
+    # per robot: accept or refuse, coefficients, old and new samples, ring-buffer write.
+    # Refused robots (and robots whose window is not full) get coefficient 0 and a sample
+    # equal to their mean, i.e. an exact no-op below.
     for r in range(r0, r1):
-        ok = False
+        good = False
         if active[r]:
-            ok = _sane_row(u[r]) and _sane_row(y[r])
-            if not ok:
+            good = _sane_row(u[r]) and _sane_row(y[r])
+            if not good:
                 rejected[r] += 1
-        accepted[r] = ok
+        accepted[r] = good
+        ok[r] = good
         nn, h = n[r], head[r]
-        if ok and nn == k:
+        if good and nn == k:
             c_rem[r] = nn / (nn - 1.0)
             i_rem[r] = 1.0 / (nn - 1.0)
             for i in range(m):
-                x_old[i, r] = u_ring[r, h, i]
+                x_old[i, r] = u_ring[h, i, r]
             for j in range(d):
-                y_old[j, r] = label_ring[r, h, j]
+                y_old[j, r] = label_ring[h, j, r]
             nn -= 1
         else:
             c_rem[r] = 0.0
@@ -263,34 +288,53 @@ def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_sample
                 x_old[i, r] = mu[i, r]
             for j in range(d):
                 y_old[j, r] = nu[j, r]
-        if ok:
+        if good:
             c_add[r] = nn / (nn + 1.0)
             i_add[r] = 1.0 / (nn + 1.0)
             for i in range(m):
-                x_new[i, r] = u[r, i]
-                u_ring[r, h, i] = u[r, i]
+                v = u[r, i]
+                x_new[i, r] = v
+                u_ring[h, i, r] = v
             for j in range(d):
-                y_new[j, r] = y[r, j]
-                label_ring[r, h, j] = y[r, j]
+                v = y[r, j]
+                y_new[j, r] = v
+                label_ring[h, j, r] = v
         else:
             c_add[r] = 0.0
             i_add[r] = 0.0
-    _rank_one(r0, r1, c_rem, i_rem, x_old, y_old, mu, nu, cuu, cul, sll, churn_u, churn_l,
-              dx, dy, -1, m, d)
-    # new samples of refused robots are their current means: a zero update
-    for r in range(r0, r1):
-        if not accepted[r]:
             for i in range(m):
                 x_new[i, r] = mu[i, r]
             for j in range(d):
                 y_new[j, r] = nu[j, r]
-    _rank_one(r0, r1, c_add, i_add, x_new, y_new, mu, nu, cuu, cul, sll, churn_u, churn_l,
-              dx, dy, 1, m, d)
+    none = sll[0:0]
+    # removal, then addition, exactly as in the single-robot kernel
+    _means(r0, r1, x_old, mu, dx_old, cdx_old, c_rem, i_rem, churn_u, none, -1, m)
+    _means(r0, r1, y_old, nu, dy_old, cdy, c_rem, i_rem, churn_l, sll, -1, d)
+    _means(r0, r1, x_new, mu, dx_new, cdx_new, c_add, i_add, churn_u, none, 1, m)
+    _means(r0, r1, y_new, nu, dy_new, cdy, c_add, i_add, churn_l, sll, 1, d)
+    for i in range(m):
+        co, cn = cdx_old[i, r0:r1], cdx_new[i, r0:r1]
+        for j in range(i + 1):
+            cij, do_, dn = cuu[i, j, r0:r1], dx_old[j, r0:r1], dx_new[j, r0:r1]
+            for r in range(nr):
+                cij[r] = (cij[r] - co[r] * do_[r]) + cn[r] * dn[r]
+        for j in range(d):
+            xij, eo, en = cul[i, j, r0:r1], dy_old[j, r0:r1], dy_new[j, r0:r1]
+            for r in range(nr):
+                xij[r] = (xij[r] - co[r] * eo[r]) + cn[r] * en[r]
+    tr = trace[r0:r1]
+    for r in range(nr):
+        tr[r] = 0.0
+    for i in range(m):
+        cii = cuu[i, i, r0:r1]
+        for r in range(nr):
+            tr[r] += cii[r]
     # per robot: counters, exact rebuild when due, whether to solve
+    any_solve = False
     for r in range(r0, r1):
         solve[r] = 0
         n_eff[r] = max(n[r], 1)
-        if not accepted[r]:
+        if not ok[r]:
             continue
         nn = n[r]
         if nn < k:
@@ -298,13 +342,10 @@ def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_sample
         n[r] = nn
         head[r] = head[r] + 1 if head[r] + 1 < k else 0
         since[r] += 1
-        trace_u = 0.0
-        for i in range(m):
-            trace_u += cuu[i, i, r]
-        if (since[r] >= rebuild_every or churn_u[r] > ratio * trace_u
+        if (since[r] >= rebuild_every or churn_u[r] > ratio * trace[r]
                 or churn_l[r] > ratio * sll[r]):
             _rebuild_robot(r, u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_l,
-                           dx, dy, nn, m, d)
+                           dx_old, dy_old, nn, m, d)
             since[r] = 0
             rebuilds[r] += 1
         if nn >= min_samples:
@@ -313,10 +354,10 @@ def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_sample
         n_eff[r] = nn
     if any_solve:
         _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_work, n_eff,
-                    tol, solve, m, d, ridge, lb, rtol)
+                    tol, cbias, shrink, solve, m, d, ridge, lb, rtol)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _rows_step(u, y, active, accepted, state, work, m, d, k, min_samples, rebuild_every,
                ridge, lb, ratio, rtol, chunk):
     n_robots = u.shape[0]
@@ -328,7 +369,7 @@ def _rows_step(u, y, active, accepted, state, work, m, d, k, min_samples, rebuil
                     rebuild_every, ridge, lb, ratio, rtol)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def rows_kernel(m: int, d: int):
     """``step(u, y, active, accepted, state, work, k, min_samples, rebuild_every, ridge, lb,
     ratio, rtol, chunk)`` compiled for sizes m, d (closure constants, as ``window_kernel``)."""

@@ -71,36 +71,20 @@ class BatchedSlidingWindowRidge:
                 for _ in range(self._n)
             ]
         else:
-            from resadapt.learning import _kernels_batched
+            from resadapt.learning._kernels_batched import rows_kernel
 
-            self._fields = _kernels_batched.STATE_FIELDS
-            self._kernel = _kernels_batched.rows_kernel(m, d)
+            self._kernel = rows_kernel(m, d)
             self._allocate()
         self._all = np.ones(self._n, dtype=np.bool_)
 
     # ---- state -----------------------------------------------------------------------------
     def _allocate(self) -> None:
-        n, m, d, k = self._n, self._m, self._d, self._k
-        f = np.zeros
-        self._st = {
-            "u_ring": f((n, k, m)), "label_ring": f((n, k, d)),
-            "mu": f((m, n)), "nu": f((d, n)), "cuu": f((m, m, n)), "cul": f((m, d, n)),
-            "sll": f(n), "churn_u": f(n), "churn_l": f(n),
-            "weight": f((d, m, n)), "bias": f((d, n)),
-            **{key: f(n, dtype=np.int64) for key in ("n", "head", "since", "rejected",
-                                                       "rebuilds")},
-        }
-        work = {
-            "x_old": f((m, n)), "x_new": f((m, n)), "dx": f((m, n)), "dinv": f((m, n)),
-            "y_old": f((d, n)), "y_new": f((d, n)), "dy": f((d, n)), "bias_work": f((d, n)),
-            "gram": f((m, m, n)), "rhs": f((m, d, n)),
-            **{key: f(n) for key in ("c_rem", "i_rem", "c_add", "i_add", "n_eff", "tol")},
-            "solve": f(n, dtype=np.int64),
-        }
-        from resadapt.learning._kernels_batched import WORK_FIELDS
+        from resadapt.learning._kernels_batched import STATE_FIELDS, WORK_FIELDS, allocate
 
-        self._state = tuple(self._st[key] for key in self._fields)
-        self._work = tuple(work[key] for key in WORK_FIELDS)
+        n, m, d, k = self._n, self._m, self._d, self._k
+        self._state = allocate(n, m, d, k, STATE_FIELDS)
+        self._work = allocate(n, m, d, k, WORK_FIELDS)
+        self._st = dict(zip(STATE_FIELDS, self._state, strict=True))
         self._accepted = np.zeros(n, dtype=np.bool_)
 
     # ---- protocol --------------------------------------------------------------------------
@@ -116,7 +100,7 @@ class BatchedSlidingWindowRidge:
         active = self._all if mask is None else as_array_bool(mask, n)
         if self.resolved_backend == "numpy":
             return np.array([bool(a) and s.learn_one(ui, li)
-                             for s, ui, li, a in zip(self._singles, u, label, active)])
+                             for s, ui, li, a in zip(self._singles, u, label, active, strict=True)])
         u = np.ascontiguousarray(u)
         label = np.ascontiguousarray(label)
         self._kernel(u, label, active, self._accepted, self._state, self._work, self._k,
@@ -180,11 +164,8 @@ class BatchedSlidingWindowRidge:
                 a[...] = 0
             return
         sel = np.arange(self._n)[robots]
-        for key, a in self._st.items():
-            if key in ("u_ring", "label_ring"):
-                a[sel] = 0
-            else:
-                a[..., sel] = 0
+        for a in self._state:
+            a[..., sel] = 0
 
     def __repr__(self) -> str:
         return (

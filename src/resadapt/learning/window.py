@@ -40,7 +40,7 @@ from resadapt.learning._layout import (
 # digits): bounds the relative round-off of the scatters near CHURN_RATIO * eps.
 CHURN_RATIO = 100.0
 # Default period of the exact recomputation, in windows (see the class docstring).
-REBUILD_WINDOWS = 4
+REBUILD_WINDOWS = 16
 # Cholesky pivots below this times the largest diagonal entry are floored (numerically singular
 # windows only: the ridge already makes the exact matrix positive definite).
 PIVOT_RTOL = 1e-14
@@ -104,7 +104,8 @@ class SlidingWindowRidge:
         k = positive_int("window", window, minimum=2)
         lam = positive_float("ridge", ridge)
         self._min_samples = min_samples_or_default(min_samples, k, maximum=k)
-        every = REBUILD_WINDOWS * k if rebuild_every is None else positive_int("rebuild_every", rebuild_every)
+        every = (REBUILD_WINDOWS * k if rebuild_every is None
+                 else positive_int("rebuild_every", rebuild_every))
         kernels = load_kernels(backend)
         self.resolved_backend = "numpy" if kernels is None else "numba"
         self._step = _reference.window_learn if kernels is None else kernels.window_kernel(m, d)
