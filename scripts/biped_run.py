@@ -7,19 +7,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).parent))
-import biped_learning_standin  # noqa: E402
-
-biped_learning_standin.install()
-
-from resadapt.experiments.config import apply_overrides, parse_set_arguments  # noqa: E402
-from resadapt.robots.biped import SPEC  # noqa: E402
-from resadapt.sim.loop import run_loop  # noqa: E402
+from resadapt.experiments.config import apply_overrides, parse_set_arguments
+from resadapt.robots.biped import SPEC
+from resadapt.sim.loop import run_loop
 
 
 def run(controller="nominal", scenario=None, sets=None, duration=None, seed=0):
