@@ -41,7 +41,7 @@ def main() -> None:
         "step_us_p99": round(float(np.percentile(res.control_step_us, 99)), 1),
         "realtime_factor": round(res.realtime_factor, 2),
         "qp_failures": robot.qp_failures, "rejected_samples": robot.rejected_samples,
-        "rejected_models": robot.controller.rejected_models,
+        "model_fallbacks": robot.controller.model_fallbacks,
     }
     print(json.dumps(out))
     if args.save:

@@ -202,6 +202,7 @@ class Curve:
     mean: np.ndarray
     low: np.ndarray
     high: np.ndarray
+    fell: np.ndarray | None = None  # fraction of seeds that fell at each x (marked x)
 
 
 def plot_sweep_curves(out_dir: Path, key: str, metrics: Sequence[str],
@@ -220,6 +221,9 @@ def plot_sweep_curves(out_dir: Path, key: str, metrics: Sequence[str],
         for k, curve in enumerate(curves_by_metric[metric]):
             color = colors[k % len(colors)]
             ax.plot(curve.x, curve.mean, "o-", color=color, lw=1.2, ms=3, label=curve.label)
+            if curve.fell is not None and np.any(curve.fell > 0):
+                hit = curve.fell > 0
+                ax.plot(curve.x[hit], curve.mean[hit], "x", color=color, ms=8, mew=2)
             if np.any(curve.high > curve.low):
                 ax.fill_between(curve.x, curve.low, curve.high, color=color, alpha=0.2, lw=0)
         ax.set_xlabel(key)

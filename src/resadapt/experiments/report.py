@@ -228,13 +228,16 @@ def report_sweep(sweep_dir: Path) -> Path:
                             + [f"{k}={v}" for k, v in zip(others, label[2:], strict=False)
                                if len(values_of[k]) > 1])
             x_present = [x for x in xs if x in by_x]
+            fell = np.array([np.mean([r.get("fell") == "true" for r in by_x[x]])
+                             for x in x_present])
             for q in quantities:
                 stats = [_stats([_number(r[q]) for r in by_x[x]]) for x in x_present]
+                mean, low, high = (np.array(col) for col in zip(*stats, strict=True))
                 curves[q].append(Curve(text, np.array([_number(x) for x in x_present]),
-                                       *(np.array(col) for col in zip(*stats, strict=False))))
+                                       mean, low, high, fell))
         png = plot_sweep_curves(sweep_dir, key, quantities, curves,
                                 title=f"sweep {sw['name']}: vs {key} (mean over seeds, "
-                                      "band min-max)", stem=f"sweep_{_slug(key)}")
+                                      "band min-max, x: fell)", stem=f"sweep_{_slug(key)}")
         if png is not None:
             figures.append((f"vs {key}", png))
 

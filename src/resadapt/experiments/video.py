@@ -37,8 +37,8 @@ FINAL_HOLD_S = 1.0  # the last frame (with the outcome written on it) is held th
 RICH_RENDERING = os.environ.get("RESADAPT_VIDEO_RICH", "") not in ("", "0")  # shadows etc.
 VIDEO_HINT = "videos need imageio-ffmpeg: pip install 'resadapt[video]'"
 
-# Free-camera settings per robot: tracked body (None: fixed look-at), distance [m],
-# azimuth and elevation [deg], look-at offset from the tracked body [m].
+# Camera per robot: whether it follows ``robot.camera_body`` (else a fixed look-at point [m]),
+# distance [m], azimuth and elevation [deg].
 CAMERAS: dict[str, dict[str, Any]] = {
     "arm": {"track": False, "lookat": (0.0, 0.0, 0.0), "distance": 2.6, "azimuth": 90.0,
             "elevation": -5.0},
@@ -159,12 +159,12 @@ class FrameRecorder:
         settings = CAMERAS.get(self.request.robot, DEFAULT_CAMERA)
         body = getattr(robot, "camera_body", None)
         body_id = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_BODY, body) if body else -1
-        if settings.get("track", True) and body_id >= 0:
-            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-            cam.trackbodyid = body_id
-        else:
-            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-            cam.lookat[:] = settings.get("lookat", (0.0, 0.0, 0.0))
+        # A free camera whose look-at point is moved to the tracked body's frame every frame
+        # (not mjCAMERA_TRACKING, which follows the subtree centre of mass: that moves with
+        # swinging limbs, and is stale when a robot edits body masses at run time).
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.lookat[:] = settings.get("lookat", (0.0, 0.0, 0.0))
+        self._track_id = body_id if settings.get("track", True) and body_id >= 0 else None
         cam.distance = settings["distance"]
         cam.azimuth = settings["azimuth"]
         cam.elevation = settings["elevation"]
@@ -201,6 +201,8 @@ class FrameRecorder:
         return lines
 
     def _frame(self, record: dict | None, extra: str = "") -> None:
+        if self._track_id is not None:
+            self.camera.lookat[:] = self.robot.data.xpos[self._track_id]
         self.renderer.update_scene(self.robot.data, camera=self.camera)
         for flag in self._off_flags:
             self.renderer.scene.flags[flag] = False

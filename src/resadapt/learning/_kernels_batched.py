@@ -34,8 +34,8 @@ WORK_FIELDS = {
     "bias_work": "dN",
     "gram": "mmN", "rhs": "mdN",
     "c_rem": "N", "i_rem": "N", "c_add": "N", "i_add": "N", "n_eff": "N", "tol": "N",
-    "cb": "N", "shrink": "N", "trace": "N",
-    "ok": "iN", "solve": "iN",
+    "cb": "N", "shrink": "N", "trace": "N", "zero": "N",
+    "ok": "iN", "full": "iN", "solve": "iN",
 }
 
 
@@ -99,96 +99,137 @@ def _rebuild_robot(r, u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_
 
 
 @njit(inline="always", **_OPTS)
-def _fms1(out, a, b, nr):
-    """out -= a * b (element-wise over robots)."""
+def _pass(out, src, a0, b0, a1, b1, a2, b2, a3, b3, nr):
+    """out = src - a0 b0 - a1 b1 - a2 b2 - a3 b3, subtracting in that order, per robot.
+
+    Unused terms are zero rows: subtracting +0 leaves every value, hence the rounding of the
+    single-robot kernel's one-term-at-a-time loop, unchanged.
+    """
     for r in range(nr):
-        out[r] -= a[r] * b[r]
+        out[r] = (((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r]) - a3[r] * b3[r]
 
 
 @njit(inline="always", **_OPTS)
-def _fms4(out, a0, b0, a1, b1, a2, b2, a3, b3, nr):
-    """Four ``_fms1`` in one pass: same rounding, a quarter of the loads and stores of out."""
+def _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, a3, b3, scale, nr):
+    """``_pass`` followed by a per-robot scale."""
     for r in range(nr):
-        out[r] = (((out[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r]) - a3[r] * b3[r]
+        out[r] = ((((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r])
+                  - a3[r] * b3[r]) * scale[r]
+
+
+@njit(inline="always", **_OPTS)
+def _pass_back(out, src, a0, b0, a1, b1, a2, b2, a3, b3, scale, bias_acc, mu_i, w_out, publish,
+               nr):
+    """Last pass of a back-substitution entry: z = ``_pass_scaled``; bias -= z mu; publish z."""
+    for r in range(nr):
+        z = ((((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r])
+             - a3[r] * b3[r]) * scale[r]
+        out[r] = z
+        bias_acc[r] -= z * mu_i[r]
+        if publish[r]:
+            w_out[r] = z
 
 
 @njit(**_OPTS)
-def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_work, n_eff, tol,
-                cbias, shrink, solve, m, d, ridge, lb, rtol):
+def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_work, zero,
+                n_eff, tol, cbias, shrink, solve, m, d, ridge, lb, rtol):
     """``_kernels._solve`` for robots r0..r1, publishing only where ``solve`` is set.
 
     Every sum of products runs in the same order as in the single-robot kernel (q = 0, 1, ...),
-    up to four terms per pass over the robots.
+    four terms per pass over the robots, the scaling fused into the last pass.
     """
     nr = r1 - r0
     ne, tl, cbr, sh = n_eff[r0:r1], tol[r0:r1], cbias[r0:r1], shrink[r0:r1]
+    z0 = zero[r0:r1]
+    sv = solve[r0:r1]
     for r in range(nr):
         tl[r] = 0.0
         cbr[r] = ne[r] * lb / (ne[r] + lb)
         sh[r] = ne[r] / (ne[r] + lb)
     for i in range(m):
-        cii, mi = cuu[i, i, r0:r1], mu[i, r0:r1]
+        cii, mi, gii = cuu[i, i, r0:r1], mu[i, r0:r1], gram[i, i, r0:r1]
         for r in range(nr):
             g = (cii[r] + (cbr[r] * mi[r]) * mi[r]) + ridge
+            gii[r] = g
             if g > tl[r]:
                 tl[r] = g
     for r in range(nr):
         tl[r] *= rtol
-    # Cholesky, row by row; the first pass over each entry also builds it
-    for i in range(m):
-        mi = mu[i, r0:r1]
-        for j in range(i + 1):
-            gij, cij, mj = gram[i, j, r0:r1], cuu[i, j, r0:r1], mu[j, r0:r1]
-            if j == i:
-                for r in range(nr):
-                    gij[r] = (cij[r] + (cbr[r] * mi[r]) * mj[r]) + ridge
-            else:
+    if lb > 0.0:  # the c mu mu' and c mu nu' terms (exactly zero without bias regularization)
+        for i in range(m):
+            mi = mu[i, r0:r1]
+            for j in range(i):
+                gij, cij, mj = gram[i, j, r0:r1], cuu[i, j, r0:r1], mu[j, r0:r1]
                 for r in range(nr):
                     gij[r] = cij[r] + (cbr[r] * mi[r]) * mj[r]
-            q = 0
-            while q + 4 <= j:
-                _fms4(gij, gram[i, q, r0:r1], gram[j, q, r0:r1],
-                      gram[i, q + 1, r0:r1], gram[j, q + 1, r0:r1],
-                      gram[i, q + 2, r0:r1], gram[j, q + 2, r0:r1],
-                      gram[i, q + 3, r0:r1], gram[j, q + 3, r0:r1], nr)
-                q += 4
-            while q < j:
-                _fms1(gij, gram[i, q, r0:r1], gram[j, q, r0:r1], nr)
-                q += 1
-            if j < i:
-                dj = dinv[j, r0:r1]
+            for c in range(d):
+                zic, xic, nc = rhs[i, c, r0:r1], cul[i, c, r0:r1], nu[c, r0:r1]
                 for r in range(nr):
-                    gij[r] *= dj[r]
-            else:
-                di = dinv[i, r0:r1]
-                for r in range(nr):
-                    a = gij[r]
-                    if not a > tl[r]:
-                        a = tl[r]
-                    lii = np.sqrt(a)
-                    gij[r] = lii
-                    di[r] = 1.0 / lii
-    # forward substitution (building the right-hand side on the first pass)
+                    zic[r] = xic[r] + (cbr[r] * mi[r]) * nc[r]
+    # Cholesky, row by row
     for i in range(m):
-        di, mi = dinv[i, r0:r1], mu[i, r0:r1]
-        for c in range(d):
-            zic, xic, nc = rhs[i, c, r0:r1], cul[i, c, r0:r1], nu[c, r0:r1]
-            for r in range(nr):
-                zic[r] = xic[r] + (cbr[r] * mi[r]) * nc[r]
+        for j in range(i):
+            out = gram[i, j, r0:r1]
+            src = out if lb > 0.0 else cuu[i, j, r0:r1]
             q = 0
-            while q + 4 <= i:
-                _fms4(zic, gram[i, q, r0:r1], rhs[q, c, r0:r1],
-                      gram[i, q + 1, r0:r1], rhs[q + 1, c, r0:r1],
-                      gram[i, q + 2, r0:r1], rhs[q + 2, c, r0:r1],
-                      gram[i, q + 3, r0:r1], rhs[q + 3, c, r0:r1], nr)
-                q += 4
-            while q < i:
-                _fms1(zic, gram[i, q, r0:r1], rhs[q, c, r0:r1], nr)
-                q += 1
-            for r in range(nr):
-                zic[r] *= di[r]
-    # back substitution, publishing the weight and accumulating the bias on the way
-    sv = solve[r0:r1]
+            while True:
+                cnt = min(4, j - q)
+                a0 = gram[i, q, r0:r1] if cnt > 0 else z0
+                b0 = gram[j, q, r0:r1] if cnt > 0 else z0
+                a1 = gram[i, q + 1, r0:r1] if cnt > 1 else z0
+                b1 = gram[j, q + 1, r0:r1] if cnt > 1 else z0
+                a2 = gram[i, q + 2, r0:r1] if cnt > 2 else z0
+                b2 = gram[j, q + 2, r0:r1] if cnt > 2 else z0
+                a3 = gram[i, q + 3, r0:r1] if cnt > 3 else z0
+                b3 = gram[j, q + 3, r0:r1] if cnt > 3 else z0
+                if q + cnt >= j:
+                    _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, a3, b3, dinv[j, r0:r1], nr)
+                    break
+                _pass(out, src, a0, b0, a1, b1, a2, b2, a3, b3, nr)
+                src = out
+                q += cnt
+        out = gram[i, i, r0:r1]
+        q = 0
+        while q < i:
+            cnt = min(4, i - q)
+            a0 = gram[i, q, r0:r1]
+            a1 = gram[i, q + 1, r0:r1] if cnt > 1 else z0
+            a2 = gram[i, q + 2, r0:r1] if cnt > 2 else z0
+            a3 = gram[i, q + 3, r0:r1] if cnt > 3 else z0
+            _pass(out, out, a0, a0, a1, a1, a2, a2, a3, a3, nr)
+            q += cnt
+        di = dinv[i, r0:r1]
+        for r in range(nr):
+            a = out[r]
+            if not a > tl[r]:
+                a = tl[r]
+            lii = np.sqrt(a)
+            out[r] = lii
+            di[r] = 1.0 / lii
+    # forward substitution
+    for i in range(m):
+        di = dinv[i, r0:r1]
+        for c in range(d):
+            out = rhs[i, c, r0:r1]
+            src = out if lb > 0.0 else cul[i, c, r0:r1]
+            q = 0
+            while True:
+                cnt = min(4, i - q)
+                a0 = gram[i, q, r0:r1] if cnt > 0 else z0
+                b0 = rhs[q, c, r0:r1] if cnt > 0 else z0
+                a1 = gram[i, q + 1, r0:r1] if cnt > 1 else z0
+                b1 = rhs[q + 1, c, r0:r1] if cnt > 1 else z0
+                a2 = gram[i, q + 2, r0:r1] if cnt > 2 else z0
+                b2 = rhs[q + 2, c, r0:r1] if cnt > 2 else z0
+                a3 = gram[i, q + 3, r0:r1] if cnt > 3 else z0
+                b3 = rhs[q + 3, c, r0:r1] if cnt > 3 else z0
+                if q + cnt >= i:
+                    _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, a3, b3, di, nr)
+                    break
+                _pass(out, src, a0, b0, a1, b1, a2, b2, a3, b3, nr)
+                src = out
+                q += cnt
+    # back substitution, accumulating the bias and publishing the weight on the last pass
     for c in range(d):
         bw, nc = bias_work[c, r0:r1], nu[c, r0:r1]
         for r in range(nr):
@@ -196,24 +237,24 @@ def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_wo
     for i in range(m - 1, -1, -1):
         di, mi = dinv[i, r0:r1], mu[i, r0:r1]
         for c in range(d):
-            zic = rhs[i, c, r0:r1]
+            out = rhs[i, c, r0:r1]
             q = i + 1
-            while q + 4 <= m:
-                _fms4(zic, gram[q, i, r0:r1], rhs[q, c, r0:r1],
-                      gram[q + 1, i, r0:r1], rhs[q + 1, c, r0:r1],
-                      gram[q + 2, i, r0:r1], rhs[q + 2, c, r0:r1],
-                      gram[q + 3, i, r0:r1], rhs[q + 3, c, r0:r1], nr)
-                q += 4
-            while q < m:
-                _fms1(zic, gram[q, i, r0:r1], rhs[q, c, r0:r1], nr)
-                q += 1
-            bw, wci = bias_work[c, r0:r1], weight[c, i, r0:r1]
-            for r in range(nr):
-                z = zic[r] * di[r]
-                zic[r] = z
-                bw[r] -= z * mi[r]
-                if sv[r]:
-                    wci[r] = z
+            while True:
+                cnt = min(4, m - q)
+                a0 = gram[q, i, r0:r1] if cnt > 0 else z0
+                b0 = rhs[q, c, r0:r1] if cnt > 0 else z0
+                a1 = gram[q + 1, i, r0:r1] if cnt > 1 else z0
+                b1 = rhs[q + 1, c, r0:r1] if cnt > 1 else z0
+                a2 = gram[q + 2, i, r0:r1] if cnt > 2 else z0
+                b2 = rhs[q + 2, c, r0:r1] if cnt > 2 else z0
+                a3 = gram[q + 3, i, r0:r1] if cnt > 3 else z0
+                b3 = rhs[q + 3, c, r0:r1] if cnt > 3 else z0
+                if q + cnt >= m:
+                    _pass_back(out, out, a0, b0, a1, b1, a2, b2, a3, b3, di,
+                               bias_work[c, r0:r1], mi, weight[c, i, r0:r1], sv, nr)
+                    break
+                _pass(out, out, a0, b0, a1, b1, a2, b2, a3, b3, nr)
+                q += cnt
     for c in range(d):
         bw, bc = bias_work[c, r0:r1], bias[c, r0:r1]
         for r in range(nr):
@@ -253,17 +294,9 @@ def _means(r0, r1, x_in, mu, dev, cdev, coef, inv, churn, scatter, sign, n_rows)
 
 
 @njit(**_OPTS)
-def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_samples,
-                rebuild_every, ridge, lb, ratio, rtol):
-    (u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_l, weight, bias,
-     n, head, since, rejected, rebuilds) = state
-    (x_old, x_new, dx_old, dx_new, cdx_old, cdx_new, dinv,
-     y_old, y_new, dy_old, dy_new, cdy, bias_work, gram, rhs,
-     c_rem, i_rem, c_add, i_add, n_eff, tol, cbias, shrink, trace, ok, solve) = work
-    nr = r1 - r0
-    # per robot: accept or refuse, coefficients, old and new samples, ring-buffer write.
-    # Refused robots (and robots whose window is not full) get coefficient 0 and a sample
-    # equal to their mean, i.e. an exact no-op below.
+def _intake_any(r0, r1, u, y, active, accepted, u_ring, label_ring, mu, nu, n, head, rejected,
+                x_old, x_new, y_old, y_new, c_rem, i_rem, c_add, i_add, ok, m, d, k):
+    """Per-robot intake (any ring positions): accept, coefficients, samples, ring write."""
     for r in range(r0, r1):
         good = False
         if active[r]:
@@ -306,6 +339,90 @@ def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_sample
                 x_new[i, r] = mu[i, r]
             for j in range(d):
                 y_new[j, r] = nu[j, r]
+
+
+@njit(**_OPTS)
+def _intake_lockstep(r0, r1, u, y, active, accepted, u_ring, label_ring, mu, nu, n, rejected,
+                     x_old, x_new, y_old, y_new, c_rem, i_rem, c_add, i_add, ok, full, h,
+                     m, d, k):
+    """``_intake_any`` when every robot of the chunk writes ring slot h: vectorized."""
+    nr = r1 - r0
+    okr, fl = ok[r0:r1], full[r0:r1]
+    for r in range(nr):
+        okr[r] = 1 if active[r0 + r] else 0
+    for i in range(m):
+        xn = x_new[i, r0:r1]
+        for r in range(nr):
+            v = u[r0 + r, i]
+            xn[r] = v
+            if not abs(v) <= MAX_ABS:
+                okr[r] = 0
+    for j in range(d):
+        yn = y_new[j, r0:r1]
+        for r in range(nr):
+            v = y[r0 + r, j]
+            yn[r] = v
+            if not abs(v) <= MAX_ABS:
+                okr[r] = 0
+    cr, ir, ca, ia = c_rem[r0:r1], i_rem[r0:r1], c_add[r0:r1], i_add[r0:r1]
+    for r in range(nr):
+        good = okr[r] != 0
+        accepted[r0 + r] = good
+        if active[r0 + r] and not good:
+            rejected[r0 + r] += 1
+        nn = n[r0 + r]
+        f = good and nn == k
+        fl[r] = 1 if f else 0
+        cr[r] = nn / (nn - 1.0) if f else 0.0
+        ir[r] = 1.0 / (nn - 1.0) if f else 0.0
+        if f:
+            nn -= 1
+        ca[r] = nn / (nn + 1.0) if good else 0.0
+        ia[r] = 1.0 / (nn + 1.0) if good else 0.0
+    for i in range(m):
+        xo, xn, mi, ring = x_old[i, r0:r1], x_new[i, r0:r1], mu[i, r0:r1], u_ring[h, i, r0:r1]
+        for r in range(nr):
+            xo[r] = ring[r] if fl[r] else mi[r]
+            if okr[r]:
+                ring[r] = xn[r]
+            else:
+                xn[r] = mi[r]
+    for j in range(d):
+        yo, yn, nj, ring = y_old[j, r0:r1], y_new[j, r0:r1], nu[j, r0:r1], label_ring[h, j, r0:r1]
+        for r in range(nr):
+            yo[r] = ring[r] if fl[r] else nj[r]
+            if okr[r]:
+                ring[r] = yn[r]
+            else:
+                yn[r] = nj[r]
+
+
+@njit(**_OPTS)
+def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_samples,
+                rebuild_every, ridge, lb, ratio, rtol):
+    (u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_l, weight, bias,
+     n, head, since, rejected, rebuilds) = state
+    (x_old, x_new, dx_old, dx_new, cdx_old, cdx_new, dinv,
+     y_old, y_new, dy_old, dy_new, cdy, bias_work, gram, rhs,
+     c_rem, i_rem, c_add, i_add, n_eff, tol, cbias, shrink, trace, zero, ok, full,
+     solve) = work
+    nr = r1 - r0
+    # per robot: accept or refuse, coefficients, old and new samples, ring-buffer write.
+    # Refused robots (and robots whose window is not full) get coefficient 0 and a sample
+    # equal to their mean, i.e. an exact no-op below.
+    h0 = head[r0]
+    lockstep = True
+    for r in range(r0, r1):
+        if head[r] != h0:
+            lockstep = False
+    if lockstep:
+        _intake_lockstep(r0, r1, u, y, active, accepted, u_ring, label_ring, mu, nu, n,
+                         rejected, x_old, x_new, y_old, y_new, c_rem, i_rem, c_add, i_add,
+                         ok, full, h0, m, d, k)
+    else:
+        _intake_any(r0, r1, u, y, active, accepted, u_ring, label_ring, mu, nu, n, head,
+                    rejected, x_old, x_new, y_old, y_new, c_rem, i_rem, c_add, i_add, ok,
+                    m, d, k)
     none = sll[0:0]
     # removal, then addition, exactly as in the single-robot kernel
     _means(r0, r1, x_old, mu, dx_old, cdx_old, c_rem, i_rem, churn_u, none, -1, m)
@@ -353,8 +470,8 @@ def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_sample
             any_solve = True
         n_eff[r] = nn
     if any_solve:
-        _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_work, n_eff,
-                    tol, cbias, shrink, solve, m, d, ridge, lb, rtol)
+        _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_work, zero,
+                    n_eff, tol, cbias, shrink, solve, m, d, ridge, lb, rtol)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

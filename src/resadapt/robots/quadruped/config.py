@@ -92,6 +92,10 @@ class StanceGains:
     fz_max_ratio: float = field(
         default=10.0, metadata={"help": "max stance normal force per foot [nominal m g]"}
     )
+    torque_in_qp: bool = field(
+        default=True,
+        metadata={"help": "joint-torque limit as stance QP constraints |J' f| <= torque_limit"},
+    )
 
     @staticmethod
     def _six(value, key):
@@ -137,14 +141,10 @@ class QuadrupedConfig:
     estimator_window: int = field(
         default=60, metadata={"help": "moving-average window of the KF velocity [steps]"}
     )
-    label_cutoff_hz: float = field(
-        default=0.0,
-        metadata={"help": "low-pass on labels and covariates alike [Hz]; 0 = none (paper)"},
-    )
     min_gain_ratio: float = field(
-        default=0.1,
-        metadata={"help": "corrected model's min eigenvalue / nominal's below which D_res is "
-                          "dropped for that step (0 = never)"},
+        default=0.0,
+        metadata={"help": "gain check: fall back to nominal gain + residual offset when the "
+                          "corrected gain's min eigenvalue / nominal's is <= this; -inf = off"},
     )
     force_scale: float = field(
         default=10.0, metadata={"help": "residual input unit for net force [N]"}

@@ -2,16 +2,22 @@
 
 Per control step (500 Hz), given the estimated :class:`BaseState`:
 
-1. learn from the last step (residual controller): label = pdd - (a_bar u + b_bar) with
-   ``u = G f`` the last net contact wrench and pdd the finite-differenced (linear, angular)
-   world-frame trunk velocity (paper eqs. 22-23);
+1. learn from the last step (residual controller): the sample of step t-1 is
+   ``(u_{t-1}, pdd_{t-1} - (a_bar_{t-1} u_{t-1} + b_bar_{t-1}))`` with ``u = G f`` the net
+   contact wrench the QP chose at t-1 and ``pdd_{t-1} = (v_t - v_{t-1}) / dt`` the mean
+   (linear, angular) world-frame trunk acceleration over [t-1, t] (paper eqs. 22-23);
 2. ``pdd_des`` from PD on height, tilt and velocities (motion_imitation's gains), clipped;
-3. stance forces from the QP with the nominal single-rigid-body model, corrected by the
-   residual (eq. 24); swing legs follow Raibert targets through IK and joint PD;
-4. torques ``tau = J' R' (-f)`` on stance legs, PD on swing legs, clipped to the limit.
+3. stance forces from the QP with the nominal single-rigid-body model corrected by the
+   residual, ``a = a_bar + D_res``, ``b = b_bar - g_res`` (eq. 24), with the joint-torque
+   limit as QP constraints; swing legs follow Raibert targets through IK and joint PD;
+4. torques ``tau = J' R' (-f)`` on stance legs, PD on swing legs.
 
 ``learn="linear"`` learns only the three linear rows (paper IV-C, hardware): the angular rows
 keep the nominal model.
+
+The learner sees ``u`` in units of ``force_scale`` [N] and ``moment_scale`` [N m] (``u_scale``),
+so its single ridge constant acts per column as ``ridge * scale^2`` in physical units; see
+docs/quadruped.md for how the units and the ridge were chosen.
 """
 
 from __future__ import annotations
@@ -74,6 +80,60 @@ def desired_accel(rot, height, v_world, omega_world, yaw, height_cmd, v_cmd_h, w
 
 
 @njit(cache=True)
+def corrected_model(a_bar, b_bar, weight, bias, u_scale, rows, out_a, out_b):
+    """``out_a = a_bar + D_res``, ``out_b = b_bar + bias`` on the first ``rows`` rows.
+
+    ``weight`` (rows x 6) is in the learner's units (per ``u_scale``-scaled input), so
+    ``D_res[i, j] = weight[i, j] * u_scale[j]``.
+    """
+    for i in range(6):
+        out_b[i] = b_bar[i]
+        for j in range(6):
+            out_a[i, j] = a_bar[i, j]
+    for i in range(rows):
+        out_b[i] += bias[i]
+        for j in range(6):
+            out_a[i, j] += weight[i, j] * u_scale[j]
+
+
+@njit(cache=True)
+def gain_is_positive(a, rot, sqrt_mass, sqrt_inertia_body, min_ratio, work):
+    """Is the symmetric part of ``S a S`` minus ``min_ratio I`` positive definite?
+
+    ``S = a_bar^(-1/2) = blockdiag(sqrt(m) I, R sqrt(I_b) R')`` makes the test unit-free (the
+    nominal model gives the identity). Decided by a 6 x 6 Cholesky in ``work`` (6, 6).
+    """
+    s = np.zeros((6, 6))
+    for i in range(3):
+        s[i, i] = sqrt_mass
+        for j in range(3):
+            v = 0.0
+            for k in range(3):
+                for m in range(3):
+                    v += rot[i, k] * sqrt_inertia_body[k, m] * rot[j, m]
+            s[3 + i, 3 + j] = v
+    sa = s @ a @ s
+    for i in range(6):
+        for j in range(6):
+            work[i, j] = 0.5 * (sa[i, j] + sa[j, i])
+        work[i, i] -= min_ratio
+    for j in range(6):
+        d = work[j, j]
+        for k in range(j):
+            d -= work[j, k] * work[j, k]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        work[j, j] = d
+        for i in range(j + 1, 6):
+            v = work[i, j]
+            for k in range(j):
+                v -= work[i, k] * work[j, k]
+            work[i, j] = v / d
+    return True
+
+
+@njit(cache=True)
 def stance_torques(contact, jac, rot, forces, out_tau):
     """tau_leg = J' R' (-f_leg) for stance legs: the foot pushes the ground with -f."""
     for leg in range(4):
@@ -102,7 +162,8 @@ class TrotController:
         weight_n = NOMINAL_MASS_KG * GRAVITY
         self.qp = StanceForceQP(gains.q_weight, gains.r_weight, gains.mu,
                                 gains.fz_min_ratio * weight_n, gains.fz_max_ratio * weight_n,
-                                weight_n)
+                                weight_n,
+                                config.torque_limit if gains.torque_in_qp else math.inf)
         self.kp = np.array(gains.kp, dtype=float)
         self.kd = np.array(gains.kd, dtype=float)
         self.max_acc = np.array(gains.max_accel, dtype=float)
@@ -113,74 +174,53 @@ class TrotController:
         self._sqrt_mass = math.sqrt(NOMINAL_MASS_KG)
         evals, evecs = np.linalg.eigh(NOMINAL_INERTIA_BODY)
         self._sqrt_inertia_body = evecs @ np.diag(np.sqrt(evals)) @ evecs.T
-        self._sqrt_nominal = np.zeros((6, 6))
         self.height_cmd = float(config.height)
         self.v_cmd_h = np.array([config.command.vx, config.command.vy])
         self.wz_cmd = float(config.command.wz)
         self.target_z = -(self.height_cmd - FOOT_RADIUS_M) - 0.01
-        self.residual = residual
-        self.accel = accel
-        self.learn_rows = int(learn_rows)
-        # The residual sees u in scaled units (force / force_scale, moment / moment_scale), so
-        # one ridge constant regularizes force and moment columns alike.
-        self.u_scale = np.array([1.0 / config.force_scale] * 3 + [1.0 / config.moment_scale] * 3)
-        self._a_scaled = np.zeros((6, 6))
-        self._u_scaled = np.zeros(6)
         # work arrays
         self.a_bar = np.zeros((6, 6))
         self.b_bar = np.zeros(6)
-        self.a = np.zeros((6, 6))
+        self.a = np.zeros((6, 6))  # model used by the QP this step
         self.b = np.zeros(6)
         self.pdd_des = np.zeros(6)
-        self.velocity6 = np.zeros(6)
         self.tau = np.zeros(12)
         self.q_des = np.zeros(12)
         self.start_h = np.zeros((4, 3))
         self.v_h = np.zeros(2)
         self.swing = np.zeros(4, dtype=bool)
         self.wrench = np.zeros(6)  # u = G f of this step
+        self.qp_failures = 0
+        self.last_accel = np.full(6, np.nan)
+        # residual
+        self.residual = residual
+        self.accel = accel
+        self.learn_rows = int(learn_rows)
+        self.u_scale = np.array([1.0 / config.force_scale] * 3 + [1.0 / config.moment_scale] * 3)
+        self.min_gain_ratio = float(config.min_gain_ratio)
+        self.model_fallbacks = 0  # steps where D_bar + D_res failed the gain check
+        self.model_fallback = False  # this step
+        self.velocity6 = np.zeros(6)
+        self._u_scaled = np.zeros(6)
+        self._a_scaled = np.zeros((6, 6))
+        self._b_eff = np.zeros(6)
         self._prev_u = np.zeros(6)
         self._prev_a = np.zeros((6, 6))
         self._prev_b = np.zeros(6)
         self._have_prev = False
-        cutoff = float(config.label_cutoff_hz)
-        self._alpha = 1.0 if cutoff <= 0 else dt / (dt + 1.0 / (2.0 * math.pi * cutoff))
-        self._u_f = np.zeros(6)
-        self._acc_f = np.zeros(6)
-        self._pred_f = np.zeros(6)
-        self._b_eff = np.zeros(6)
-        self._filter_started = False
+        self._chol = np.zeros((6, 6))
+        views = getattr(getattr(residual, "learner", None), "parameter_views", None)
+        self._param_views = views() if callable(views) else None
         # When the velocity estimate is a moving average (Kalman estimator), its difference is
         # the window's mean acceleration: average u and the nominal prediction alike.
         self._avg_u = MovingAverage(6, label_window) if label_window > 1 else None
         self._avg_pred = MovingAverage(6, label_window) if label_window > 1 else None
-        self.last_accel = np.full(6, np.nan)
-        self.qp_failures = 0
-        self.rejected_models = 0  # steps where D_bar + D_res was not positive definite
-        self.min_gain_ratio = float(config.min_gain_ratio)
-        self._sym = np.zeros((6, 6))
-
-    def _sensible(self, a, rot) -> bool:
-        """Is D_bar + D_res still a positive definite gain, measured against the nominal?
-
-        Checks the smallest eigenvalue of the symmetric part of ``S a S`` with
-        ``S = a_bar^(-1/2) = blockdiag(sqrt(m) I, R sqrt(I_b) R')`` (unit-free: 1 for the nominal
-        model) against ``min_gain_ratio``. The paper requires positive definiteness.
-        """
-        if self.min_gain_ratio <= 0:
-            return True
-        sc = self._sqrt_nominal
-        sc[:3, :3] = self._sqrt_mass * np.eye(3)
-        sc[3:, 3:] = rot @ self._sqrt_inertia_body @ rot.T
-        m = sc @ a @ sc
-        np.add(m, m.T, out=self._sym)
-        self._sym *= 0.5
-        return bool(np.linalg.eigvalsh(self._sym)[0] > self.min_gain_ratio)
 
     def reset_swing_starts(self, state: BaseState) -> None:
         self.start_h[:] = state.foot_body @ state.heading_from_body.T
 
     def _learn(self, state: BaseState) -> None:
+        """Learn the sample of the last step (see the module docstring for the timing)."""
         self.velocity6[:3] = state.v_world
         self.velocity6[3:] = state.omega_world
         acc = self.accel.update(self.velocity6)
@@ -188,37 +228,40 @@ class TrotController:
             return
         self.last_accel[:] = acc
         r = self.learn_rows
+        u, b_eff = self._prev_u, self._prev_b
         if self._avg_u is not None:
             pred = self._prev_a @ self._prev_u + self._prev_b
-            u_avg = self._avg_u.push(self._prev_u)
+            u = self._avg_u.push(self._prev_u)
             pred_avg = self._avg_pred.push(pred)
-            self._b_eff[:] = pred_avg - self._prev_a @ u_avg
-            np.multiply(u_avg, self.u_scale, out=self._u_scaled)
-            np.divide(self._prev_a, self.u_scale, out=self._a_scaled)
-            self.residual.learn(self._u_scaled, acc[:r], self._a_scaled[:r], self._b_eff[:r])
-            return
-        if self._alpha >= 1.0:
-            np.multiply(self._prev_u, self.u_scale, out=self._u_scaled)
-            np.divide(self._prev_a, self.u_scale, out=self._a_scaled)
-            self.residual.learn(self._u_scaled, acc[:r], self._a_scaled[:r], self._prev_b[:r])
-            return
-        # Same low-pass on both sides of  pdd = a u + b:  label = LPF(pdd) - LPF(a_bar u + b_bar),
-        # covariate LPF(u); passed as (u_f, pdd_f, a_bar, b_eff) with a_bar u_f + b_eff = LPF(pred).
-        pred = self._prev_a @ self._prev_u + self._prev_b
-        if not self._filter_started:
-            self._u_f[:] = self._prev_u
-            self._acc_f[:] = acc
-            self._pred_f[:] = pred
-            self._filter_started = True
-        else:
-            al = self._alpha
-            self._u_f += al * (self._prev_u - self._u_f)
-            self._acc_f += al * (acc - self._acc_f)
-            self._pred_f += al * (pred - self._pred_f)
-        self._b_eff[:] = self._pred_f - self._prev_a @ self._u_f
-        np.multiply(self._u_f, self.u_scale, out=self._u_scaled)
+            np.subtract(pred_avg, self._prev_a @ u, out=self._b_eff)
+            b_eff = self._b_eff
+        np.multiply(u, self.u_scale, out=self._u_scaled)
         np.divide(self._prev_a, self.u_scale, out=self._a_scaled)
-        self.residual.learn(self._u_scaled, self._acc_f[:r], self._a_scaled[:r], self._b_eff[:r])
+        self.residual.learn(self._u_scaled, acc[:r], self._a_scaled[:r], b_eff[:r])
+
+    def _residual_params(self):
+        if self._param_views is not None:
+            return self._param_views
+        return self.residual.weight, self.residual.bias
+
+    def _corrected_model(self, state: BaseState) -> None:
+        """``a = a_bar + D_res``, ``b = b_bar - g_res`` (eq. 24), or the documented fallback.
+
+        Fallback, when the gain check fails (``D_bar + D_res`` not positive definite with
+        margin ``min_gain_ratio``): nominal gain, and as offset the residual's prediction at
+        the last operating point, ``b = b_bar + D_res u_prev + bias`` (the corrected model's
+        value there). Counted in ``model_fallbacks``.
+        """
+        r = self.learn_rows
+        weight, bias = self._residual_params()
+        corrected_model(self.a_bar, self.b_bar, weight, bias, self.u_scale, r, self.a, self.b)
+        self.model_fallback = not gain_is_positive(self.a, state.rot, self._sqrt_mass,
+                                                   self._sqrt_inertia_body,
+                                                   self.min_gain_ratio, self._chol)
+        if self.model_fallback:
+            self.model_fallbacks += 1
+            self.b[:r] += (self.a[:r] - self.a_bar[:r]) @ self._prev_u
+            self.a[:] = self.a_bar
 
     def compute(self, t: float, state: BaseState) -> np.ndarray:
         """Torques (12,) [N m], before the actuator limit."""
@@ -228,31 +271,19 @@ class TrotController:
         if gait.lift_off.any():
             lifted = state.foot_body @ state.heading_from_body.T
             self.start_h[gait.lift_off] = lifted[gait.lift_off]
-        if self.residual is not None:
-            self._learn(state)
         nominal_model(state.rot, self.inv_mass, self.inv_inertia_body, GRAVITY, self.a_bar,
                       self.b_bar)
         if self.residual is not None:
-            r = self.learn_rows
-            np.divide(self.a_bar, self.u_scale, out=self._a_scaled)
-            a_r, b_r = self.residual.correct(self._a_scaled[:r], self.b_bar[:r])
-            self.a[:] = self.a_bar
-            self.b[:] = self.b_bar
-            np.multiply(a_r, self.u_scale, out=self.a[:r])
-            self.b[:r] = b_r
-            if not self._sensible(self.a, state.rot):
-                # D_bar + D_res lost positive definiteness: keep the nominal gain and use the
-                # residual's value at the last operating point as a pure bias (first order).
-                self.rejected_models += 1
-                self.b[:r] += self.a[:r] @ self._prev_u - self.a_bar[:r] @ self._prev_u
-                self.a[:] = self.a_bar
+            self._learn(state)
+            self._corrected_model(state)
             a, b = self.a, self.b
         else:
             a, b = self.a_bar, self.b_bar
         desired_accel(state.rot, state.height_m, state.v_world, state.omega_world, state.yaw,
                       self.height_cmd, self.v_cmd_h, self.wz_cmd, self.kp, self.kd, self.max_acc,
                       self.pdd_des)
-        result = self.qp.solve(a, b, state.foot_world, contact, self.pdd_des)
+        result = self.qp.solve(a, b, state.foot_world, contact, self.pdd_des, state.jac,
+                               state.rot)
         if not result.found:
             self.qp_failures += 1
         forces = self.qp.forces
@@ -268,7 +299,7 @@ class TrotController:
                       hfb.T, state.q, state.qd, self.swing_kp, self.swing_kd, NEUTRAL_FEET_BODY,
                       self.tau, self.q_des)
         stance_torques(contact, state.jac, state.rot, forces, self.tau)
-        # Remember this step's sample for learning at the next step.
+        # This step's sample, learned at the next step once its acceleration is measured.
         if self.residual is not None:
             self._prev_u[:] = self.wrench
             self._prev_a[:] = self.a_bar

@@ -149,6 +149,7 @@ class QuadrupedRobot:
             "foot_force": z12.copy(), "contact": np.zeros(4), "pdd_des": np.zeros(6),
             "accel_measured": np.zeros(6), "residual_weight_norm": 0.0,
             "residual_bias_norm": 0.0, "residual_bias": np.zeros(6), "qp_found": 1.0,
+            "model_fallback": 0.0,
         }
 
     def _fill_record(self, state) -> None:
@@ -181,6 +182,7 @@ class QuadrupedRobot:
             rec["residual_weight_norm"] = float(np.sqrt((w * w).sum()))
             rec["residual_bias_norm"] = float(np.sqrt((b * b).sum()))
             rec["residual_bias"][: b.shape[0]] = b
+            rec["model_fallback"] = 1.0 if ctrl.model_fallback else 0.0
 
     def record(self) -> dict:
         return self._rec
@@ -195,8 +197,11 @@ class QuadrupedRobot:
             "mean_abs_vx_error": math.nan,
             "mean_abs_height_error": math.nan,
             "peak_torque": float(np.max(np.abs(tau_cmd))),
+            "peak_torque_applied": float(np.max(np.abs(series["torque"]))),
             "torque_saturation_fraction": float(np.mean(np.abs(tau_cmd) > self.torque_limit)),
             "mean_forward_speed": math.nan,
+            "model_fallback_fraction": (float(np.mean(series["model_fallback"]))
+                                        if self.residual is not None else 0.0),
         }
         if late.any():
             out["mean_abs_vx_error"] = float(np.mean(np.abs(series["vx"][late]
@@ -208,7 +213,8 @@ class QuadrupedRobot:
 
 
 METRIC_NAMES = ("mean_abs_vx_error", "mean_abs_height_error", "peak_torque",
-                "torque_saturation_fraction", "mean_forward_speed")
+                "peak_torque_applied", "torque_saturation_fraction", "mean_forward_speed",
+                "model_fallback_fraction")
 
 
 def build(config: QuadrupedConfig, controller: str, seed: int) -> QuadrupedRobot:

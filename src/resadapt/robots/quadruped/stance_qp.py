@@ -13,6 +13,12 @@ The QP is::
     subject to |f_x|, |f_y| <= mu f_z                          (friction pyramid, 16 rows)
                fz_min <= f_z <= fz_max  on stance feet,  f_z = 0 on swing feet
                                                               (hence f = 0 on swing feet)
+               |J_i' R' f_i| <= tau_max  per stance leg       (joint torques, 12 rows)
+
+The torque rows (``torque_limit`` finite) make the commanded stance torques
+``tau_i = J_i' R' (-f_i)`` respect the motor limit instead of being clipped after the fact;
+they change with the leg Jacobians, so they are refilled every step. With
+``torque_limit=inf`` they are left out (the paper's unlimited simulation).
 
 ``StanceForceQP`` fills preallocated arrays in one compiled kernel and calls DAQP directly; the
 same arrays are exposed as a :class:`~resadapt.control.qp.QuadraticProgram` by ``build_qp``.
@@ -27,6 +33,7 @@ import numpy as np
 from numba import njit
 
 from resadapt.control.qp import QPResult, QuadraticProgram
+from resadapt.errors import ShapeError
 
 _BIG = 1e30
 
@@ -90,6 +97,31 @@ def fill_qp(a, b, g_map, contact, pdd_des, q_weight, r_weight, fz_min, fz_max, o
         out_bl[12 + row] = -_BIG
 
 
+@njit(cache=True)
+def fill_torque_rows(jac, rot, contact, torque_limit, out_a, out_bu, out_bl, first_row,
+                     first_bound):
+    """Rows ``J_i' R'`` (leg i's joint torques per unit foot force) and their +-limit bounds.
+
+    ``out_a[first_row + 3 i + j, 3 i:3 i + 3] = (R J_i)[:, j]'``: joint j of leg i needs
+    ``-(R J_i)[:, j] . f_i`` [N m] to produce the ground force ``f_i`` (the foot pushes with
+    ``-f_i``). Swing legs carry f = 0, so their rows are left unbounded.
+    """
+    for leg in range(4):
+        for j in range(3):
+            row = first_row + 3 * leg + j
+            for c in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += rot[c, k] * jac[leg, k, j]
+                out_a[row, 3 * leg + c] = s
+            if contact[leg]:
+                out_bu[first_bound + 3 * leg + j] = torque_limit
+                out_bl[first_bound + 3 * leg + j] = -torque_limit
+            else:
+                out_bu[first_bound + 3 * leg + j] = _BIG
+                out_bl[first_bound + 3 * leg + j] = -_BIG
+
+
 def friction_rows(mu: float) -> np.ndarray:
     """A (16, 12) with A f <= 0 the friction pyramid: +-f_x - mu f_z <= 0, +-f_y - mu f_z <= 0."""
     a = np.zeros((16, 12))
@@ -103,13 +135,15 @@ def friction_rows(mu: float) -> np.ndarray:
 
 
 class StanceForceQP:
-    """Preallocated stance QP; ``solve(a, b, r_world, contact, pdd_des)`` -> foot forces (12,).
+    """Preallocated stance QP; ``solve(a, b, r_world, contact, pdd_des, jac, rot)`` -> forces (12,).
 
-    Forces are ground reaction forces on the robot, world frame [N].
+    Forces are ground reaction forces on the robot, world frame [N]. ``torque_limit`` [N m]
+    (finite) adds the 12 joint-torque rows, which need the leg Jacobians ``jac`` (4, 3, 3,
+    trunk frame) and the trunk rotation ``rot`` at ``solve``.
     """
 
     def __init__(self, q_weight, r_weight: float, mu: float, fz_min: float, fz_max: float,
-                 fallback_weight_n: float):
+                 fallback_weight_n: float, torque_limit: float = np.inf):
         import daqp  # noqa: F401  (fail early with a clear ImportError)
 
         self.q_weight = np.ascontiguousarray(q_weight, dtype=float)
@@ -117,22 +151,31 @@ class StanceForceQP:
         self.mu = float(mu)
         self.fz_min, self.fz_max = float(fz_min), float(fz_max)
         self.fallback_weight_n = float(fallback_weight_n)
-        self.A = friction_rows(mu)
+        self.torque_limit = float(torque_limit)
+        self.limits_torque = bool(np.isfinite(self.torque_limit))
+        n_rows = 16 + (12 if self.limits_torque else 0)
+        self.A = np.zeros((n_rows, 12))
+        self.A[:16] = friction_rows(mu)
         self.G = np.zeros((6, 12))
         self.M = np.zeros((6, 12))
         self.H = np.zeros((12, 12))
         self.g = np.zeros(12)
-        self.bu = np.zeros(28)
-        self.bl = np.zeros(28)
-        self.sense = np.zeros(28, dtype=np.int32)
+        self.bu = np.zeros(12 + n_rows)
+        self.bl = np.zeros(12 + n_rows)
+        self.sense = np.zeros(12 + n_rows, dtype=np.int32)
         self.forces = np.zeros(12)
         self.last_found = True
         self.last_solve_time_s = 0.0
 
-    def build(self, a, b, r_world, contact, pdd_des) -> None:
+    def build(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> None:
         fill_grasp_map(r_world, self.G)
         fill_qp(a, b, self.G, contact, pdd_des, self.q_weight, self.r_weight, self.fz_min,
                 self.fz_max, self.M, self.H, self.g, self.bu, self.bl)
+        if self.limits_torque:
+            if jac is None or rot is None:
+                raise ShapeError("a torque-limited stance QP needs the leg Jacobians and rot")
+            fill_torque_rows(jac, rot, contact, self.torque_limit, self.A, self.bu, self.bl,
+                             16, 28)
 
     def qp(self) -> QuadraticProgram:
         """The last built QP as an inspectable object (copies; bounds of +-1e30 become inf)."""
@@ -148,11 +191,11 @@ class StanceForceQP:
             lb=clean(self.bl[:12]), ub=clean(self.bu[:12]),
         )
 
-    def solve(self, a, b, r_world, contact, pdd_des) -> QPResult:
+    def solve(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QPResult:
         """Build and solve; on failure ``forces`` holds the fallback (weight over stance feet)."""
         import daqp
 
-        self.build(a, b, r_world, contact, pdd_des)
+        self.build(a, b, r_world, contact, pdd_des, jac, rot)
         t0 = time.perf_counter()
         try:
             x, _fval, exitflag, _info = daqp.solve(self.H, self.g, self.A, self.bu, self.bl,
@@ -180,10 +223,13 @@ class StanceForceQP:
 
 
 def build_qp(a, b, r_world, contact, pdd_des, q_weight=(1, 1, 1, 10, 10, 1), r_weight=1e-4,
-             mu=0.45, fz_min=10.8, fz_max=1080.0) -> QuadraticProgram:
+             mu=0.45, fz_min=10.8, fz_max=1080.0, torque_limit=np.inf, jac=None,
+             rot=None) -> QuadraticProgram:
     """The stance QP for the given model and state, as an inspectable object (for tests)."""
-    solver = StanceForceQP(q_weight, r_weight, mu, fz_min, fz_max, 0.0)
+    solver = StanceForceQP(q_weight, r_weight, mu, fz_min, fz_max, 0.0, torque_limit)
     solver.build(np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float),
                  np.ascontiguousarray(r_world, dtype=float), np.asarray(contact, dtype=bool),
-                 np.ascontiguousarray(pdd_des, dtype=float))
+                 np.ascontiguousarray(pdd_des, dtype=float),
+                 None if jac is None else np.ascontiguousarray(jac, dtype=float),
+                 None if rot is None else np.ascontiguousarray(rot, dtype=float))
     return solver.qp()
