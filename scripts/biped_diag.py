@@ -36,7 +36,15 @@ def main():
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--oracle", action="store_true")
     ap.add_argument("--save", default=None)
+    ap.add_argument("--solref", default=None, help="override the contact solref (experiments)")
+    ap.add_argument("--solimp", default=None, help="override the contact solimp (experiments)")
     args = ap.parse_args()
+    import resadapt.robots.biped.model as model_mod
+
+    if args.solref:
+        model_mod.SOLREF = args.solref
+    if args.solimp:
+        model_mod.SOLIMP = args.solimp
     sc = SPEC.scenario(args.scenario)
     config = apply_overrides(SPEC.default_config(),
                              {**sc.overrides, **parse_set_arguments(args.set)})
@@ -50,9 +58,9 @@ def main():
     if robot.residual is not None:
         orig = robot.residual.learn
 
-        def learn(u, ydd, a_bar, b_bar):
-            labels.append(robot.residual.label(u, ydd, a_bar, b_bar))
-            return orig(u, ydd, a_bar, b_bar)
+        def learn(stance, u, ydd, a_bar, b_bar):
+            labels.append(np.asarray(ydd) - a_bar @ u - b_bar)
+            return orig(stance, u, ydd, a_bar, b_bar)
 
         robot.residual.learn = learn
     orig_record = robot.record

@@ -166,3 +166,86 @@ def test_moving_average_and_rotation():
     quat_to_rot(np.array([np.cos(angle / 2), 0, 0, np.sin(angle / 2)]), rot)
     np.testing.assert_allclose(rot[:2, :2], [[np.cos(angle), -np.sin(angle)],
                                              [np.sin(angle), np.cos(angle)]], atol=1e-12)
+
+
+@pytest.mark.parametrize("limit", [3.0, 8.0])
+def test_qp_torque_rows_keep_stance_torques_inside_the_limit(limit):
+    """With the torque rows, J' R' f of every stance leg stays within the limit; without
+    them the same (aggressive) request exceeds it."""
+    from resadapt.robots.quadruped.controller import stance_torques
+
+    q = np.tile(c.STANDING_POSE, 4)
+    feet, a, b, contact = _stance_state((1, 0, 0, 1))
+    feet = foot_positions(q)
+    jac = foot_jacobians(q)
+    rot = np.eye(3)
+    pdd = np.array([5.0, 3.0, 8.0, 10.0, -10.0, 5.0])
+    taus = []
+    for torque_limit in (np.inf, limit):
+        qp = build_qp(a, b, feet, contact, pdd, torque_limit=torque_limit, jac=jac, rot=rot)
+        res = solve_qp(qp)
+        assert res.found and qp.violation(res.x) < 1e-6
+        tau = np.zeros(12)
+        stance_torques(contact, jac, rot, res.x, tau)
+        taus.append(tau)
+    assert np.max(np.abs(taus[0])) > limit
+    assert np.max(np.abs(taus[1])) <= limit + 1e-6
+
+
+def _random_model(rng, spread):
+    a = np.zeros((6, 6))
+    a[:3, :3] = np.eye(3) / c.NOMINAL_MASS_KG
+    a[3:, 3:] = np.linalg.inv(c.NOMINAL_INERTIA_BODY)
+    return a + spread * rng.normal(size=(6, 6)) * np.sqrt(np.outer(np.diag(a), np.diag(a)))
+
+
+@pytest.mark.parametrize("spread", [0.1, 0.4, 1.0])
+def test_gain_check_matches_eigenvalues(spread):
+    """gain_is_positive == (min eig of sym(S a S) > ratio), S = a_bar^(-1/2), any rotation."""
+    from resadapt.robots.quadruped.controller import gain_is_positive
+
+    rng = np.random.default_rng(1)
+    evals, evecs = np.linalg.eigh(c.NOMINAL_INERTIA_BODY)
+    sqrt_inertia = evecs @ np.diag(np.sqrt(evals)) @ evecs.T
+    rot = np.zeros((3, 3))
+    work = np.zeros((6, 6))
+    outcomes = set()
+    for _ in range(40):
+        quat_to_rot(rng.normal(size=4), rot)
+        a = _random_model(rng, spread)
+        a[3:] = np.hstack([rot @ a[3:, :3], rot @ a[3:, 3:] @ rot.T])  # angular rows in world
+        s = np.zeros((6, 6))
+        s[:3, :3] = np.sqrt(c.NOMINAL_MASS_KG) * np.eye(3)
+        s[3:, 3:] = rot @ sqrt_inertia @ rot.T
+        m = s @ a @ s
+        lam = np.linalg.eigvalsh(0.5 * (m + m.T))[0]
+        for ratio in (0.0, 0.1):
+            if abs(lam - ratio) < 1e-9:
+                continue
+            ok = gain_is_positive(a, rot, np.sqrt(c.NOMINAL_MASS_KG), sqrt_inertia, ratio, work)
+            assert ok == (lam > ratio)
+            outcomes.add(ok)
+    if spread == 0.4:
+        assert outcomes == {True, False}  # the test saw both answers
+
+
+def test_corrected_model_matches_residual_model():
+    """The controller's fast correction equals ResidualModel.correct on scaled inputs."""
+    from resadapt.learning import ResidualModel
+    from resadapt.robots.quadruped.controller import corrected_model
+
+    rng = np.random.default_rng(2)
+    u_scale = 1.0 / np.array([30.0, 30.0, 30.0, 1.5, 1.5, 4.0])
+    for rows in (6, 3):
+        model = ResidualModel(6, rows)
+        for _ in range(150):
+            u = rng.normal(size=6)
+            model.learn(u, rng.normal(size=rows) + u[:rows], np.zeros((rows, 6)), np.zeros(rows))
+        a_bar, b_bar = _random_model(rng, 0.0), np.array([0, 0, -9.81, 0, 0, 0.0])
+        a_r, b_r = model.correct(a_bar[:rows] / u_scale, b_bar[:rows])
+        a, b = np.zeros((6, 6)), np.zeros(6)
+        corrected_model(a_bar, b_bar, model.weight, model.bias, u_scale, rows, a, b)
+        np.testing.assert_allclose(a[:rows], a_r * u_scale, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(b[:rows], b_r, rtol=1e-12)
+        np.testing.assert_array_equal(a[rows:], a_bar[rows:])
+        np.testing.assert_array_equal(b[rows:], b_bar[rows:])

@@ -12,17 +12,6 @@ from resadapt.robots.quadruped.robot import payload_mass_at
 from resadapt.sim.loop import run_loop
 
 
-def _has_learning() -> bool:
-    try:
-        from resadapt.learning import FiniteDifferenceAccel, ResidualModel, make_learner  # noqa
-    except ImportError:
-        return False
-    return True
-
-
-needs_learning = pytest.mark.skipif(not _has_learning(), reason="resadapt.learning API missing")
-
-
 def _run(controller, overrides=None, duration=1.5, seed=0):
     config = apply_overrides(SPEC.default_config(), overrides or {})
     robot = SPEC.build(config, controller, seed)
@@ -30,12 +19,11 @@ def _run(controller, overrides=None, duration=1.5, seed=0):
 
 
 REQUIRED = ("t", "vx", "vx_cmd", "height", "height_cmd", "roll", "pitch", "torque",
-            "payload_mass", "foot_force", "contact", "residual_weight_norm",
-            "residual_bias_norm", "qp_found", "vx_est")
+            "torque_cmd", "payload_mass", "foot_force", "contact", "residual_weight_norm",
+            "residual_bias_norm", "qp_found", "vx_est", "model_fallback")
 
 
-@pytest.mark.parametrize("controller", [
-    "nominal", pytest.param("residual", marks=needs_learning)])
+@pytest.mark.parametrize("controller", ["nominal", "residual"])
 def test_short_trot_walks(controller):
     robot, res = _run(controller)
     assert not res.fell, res.fall_reason
@@ -43,10 +31,64 @@ def test_short_trot_walks(controller):
         assert key in res.series and np.all(np.isfinite(res.series[key])), key
     assert res.series["torque"].shape == (res.n_steps, 12)
     assert np.max(np.abs(res.series["torque"])) <= 33.5 + 1e-9
+    # Stance torques are QP constraints: even the request stays inside the limit here.
+    assert np.max(np.abs(res.series["torque_cmd"])) <= 33.5 + 1e-6
     assert robot.qp_failures == 0
     m = robot.metrics(res.series)
     assert set(m) == set(SPEC.metric_names)
     assert m["mean_forward_speed"] > 0.3
+    if controller == "residual":
+        assert robot.residual.ready
+        assert np.any(res.series["residual_weight_norm"] > 0)  # D_res is learned and used
+        assert m["model_fallback_fraction"] < 0.05
+
+
+def test_residual_learns_last_step_sample():
+    """Label timing: the sample learned at step t is u_{t-1} = G f_{t-1} (scaled) with label
+    (v_t - v_{t-1}) / dt - (a_bar_{t-1} u_{t-1} + b_bar_{t-1}), v the (linear, angular)
+    world velocity the controller was given."""
+    config = SPEC.default_config()
+    robot = SPEC.build(config, "residual", 0)
+    ctrl = robot.controller
+    dt = robot.control_period_s
+    u, a_bar, b_bar, vel = [], [], [], []
+    for _ in range(60):
+        robot.control()
+        state = robot.estimator.state
+        vel.append(np.concatenate([state.v_world, state.omega_world]))
+        u.append(ctrl.wrench.copy())
+        a_bar.append(ctrl.a_bar.copy())
+        b_bar.append(ctrl.b_bar.copy())
+        robot.advance()
+    robot.control()  # learns the sample of the last step above
+    u_win, y_win = robot.residual.learner.window_samples()
+    assert u_win.shape[0] == 60  # one sample per finished step: steps 0..59
+    vel.append(np.concatenate([robot.estimator.state.v_world,
+                               robot.estimator.state.omega_world]))
+    for s in (0, 30, 59):
+        acc = (vel[s + 1] - vel[s]) / dt
+        np.testing.assert_allclose(u_win[s], u[s] * ctrl.u_scale, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(y_win[s], acc - (a_bar[s] @ u[s] + b_bar[s]),
+                                   rtol=1e-9, atol=1e-9)
+
+
+def test_failed_gain_check_falls_back_to_nominal_gain():
+    """A learned D_res that makes D_bar + D_res indefinite is not used as a gain."""
+    robot = SPEC.build(SPEC.default_config(), "residual", 0)
+    ctrl = robot.controller
+    state = robot.estimator.update(ctrl.gait.in_stance)
+    ctrl.compute(0.0, state)
+    bad = np.zeros((6, 6))
+    bad[2, 2] = -3.0 / ctrl.u_scale[2] / 11.02  # z gain reversed
+    ctrl._param_views = (bad, np.ones(6))
+    ctrl._prev_u[:] = (0, 0, 100.0, 0, 0, 0)
+    ctrl._corrected_model(state)
+    assert ctrl.model_fallback and ctrl.model_fallbacks == 1
+    np.testing.assert_array_equal(ctrl.a, ctrl.a_bar)
+    # offset = bias + D_res u_prev: the corrected model's value at the last operating point
+    expected = ctrl.b_bar + 1.0
+    expected[2] += bad[2, 2] * ctrl.u_scale[2] * 100.0
+    np.testing.assert_allclose(ctrl.b, expected)
 
 
 def test_same_seed_same_run():

@@ -15,6 +15,11 @@ from resadapt.learning.settings import LearnerConfig
 
 from .constants import TORQUE_LIMIT_NM
 
+# Ridge in the learner's covariate units (``covariate_scale``): with k = 100 samples, a
+# direction of u is trusted once its standard deviation over the window exceeds about one unit
+# (scatter k sigma^2 = ridge); see docs/quadruped.md.
+DEFAULT_RIDGE = 100.0
+
 
 @dataclass(frozen=True)
 class PayloadConfig:
@@ -146,16 +151,20 @@ class QuadrupedConfig:
         metadata={"help": "gain check: fall back to nominal gain + residual offset when the "
                           "corrected gain's min eigenvalue / nominal's is <= this; -inf = off"},
     )
-    force_scale: float = field(
-        default=10.0, metadata={"help": "residual input unit for net force [N]"}
-    )
-    moment_scale: float = field(
-        default=1.0, metadata={"help": "residual input unit for net moment [N m]"}
+    covariate_scale: tuple[float, ...] = field(
+        default=(30.0, 30.0, 30.0, 1.5, 1.5, 4.0),
+        metadata={"help": "units of the learner's covariate u = G f: fx,fy,fz [N], mx,my,mz "
+                          "[N m]; the ridge acts as ridge * unit^2 per column"},
     )
     substeps: int = field(default=2, metadata={"help": "physics steps per 2 ms control step"})
     gains: StanceGains = field(default_factory=StanceGains)
     gait: GaitConfig = field(default_factory=GaitConfig)
-    learner: LearnerConfig = field(default_factory=LearnerConfig)
+    learner: LearnerConfig = field(default_factory=lambda: LearnerConfig(ridge=DEFAULT_RIDGE))
+
+    @staticmethod
+    def validate_covariate_scale(value, key):
+        if len(value) != 6 or not all(v > 0 and math.isfinite(v) for v in value):
+            raise ConfigError(f"bad value for {key}: needs 6 finite numbers > 0")
 
     @staticmethod
     def validate_substeps(value, key):

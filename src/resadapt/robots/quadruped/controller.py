@@ -15,9 +15,9 @@ Per control step (500 Hz), given the estimated :class:`BaseState`:
 ``learn="linear"`` learns only the three linear rows (paper IV-C, hardware): the angular rows
 keep the nominal model.
 
-The learner sees ``u`` in units of ``force_scale`` [N] and ``moment_scale`` [N m] (``u_scale``),
-so its single ridge constant acts per column as ``ridge * scale^2`` in physical units; see
-docs/quadruped.md for how the units and the ridge were chosen.
+The learner sees ``u`` in the units ``covariate_scale`` ([N] for forces, [N m] for moments;
+``u_scale`` is their inverse), so its single ridge constant acts per column as
+``ridge * unit^2`` in physical units; docs/quadruped.md says how both were chosen.
 """
 
 from __future__ import annotations
@@ -196,7 +196,7 @@ class TrotController:
         self.residual = residual
         self.accel = accel
         self.learn_rows = int(learn_rows)
-        self.u_scale = np.array([1.0 / config.force_scale] * 3 + [1.0 / config.moment_scale] * 3)
+        self.u_scale = 1.0 / np.array(config.covariate_scale, dtype=float)
         self.min_gain_ratio = float(config.min_gain_ratio)
         self.model_fallbacks = 0  # steps where D_bar + D_res failed the gain check
         self.model_fallback = False  # this step
@@ -247,10 +247,12 @@ class TrotController:
     def _corrected_model(self, state: BaseState) -> None:
         """``a = a_bar + D_res``, ``b = b_bar - g_res`` (eq. 24), or the documented fallback.
 
-        Fallback, when the gain check fails (``D_bar + D_res`` not positive definite with
-        margin ``min_gain_ratio``): nominal gain, and as offset the residual's prediction at
-        the last operating point, ``b = b_bar + D_res u_prev + bias`` (the corrected model's
-        value there). Counted in ``model_fallbacks``.
+        Fallback, when the gain check fails (the symmetric part of the normalized
+        ``D_bar + D_res`` not positive definite with margin ``min_gain_ratio``): the nominal
+        gain, with the residual's prediction at the last operating point as offset,
+        ``b = b_bar + D_res u_prev + bias`` (the corrected model's value there). Counted in
+        ``model_fallbacks``; with the default units and ridge it triggers on about 1 % of the
+        steps, all in the first 0.2 s after the window fills or near the ramp's 50 kg.
         """
         r = self.learn_rows
         weight, bias = self._residual_params()

@@ -19,6 +19,7 @@ CONTROL_PERIOD_S = 0.002
 FALL_HEIGHT_M = 0.12
 FALL_TILT_RAD = 0.8
 METRICS_AFTER_S = 1.0
+TORQUE_TOL_NM = 1e-6  # QP round-off on the torque rows
 
 
 def payload_mass_at(config: QuadrupedConfig, t_s: float) -> float:
@@ -198,7 +199,8 @@ class QuadrupedRobot:
             "mean_abs_height_error": math.nan,
             "peak_torque": float(np.max(np.abs(tau_cmd))),
             "peak_torque_applied": float(np.max(np.abs(series["torque"]))),
-            "torque_saturation_fraction": float(np.mean(np.abs(tau_cmd) > self.torque_limit)),
+            "torque_saturation_fraction": float(np.mean(np.abs(tau_cmd)
+                                                        >= self.torque_limit - TORQUE_TOL_NM)),
             "mean_forward_speed": math.nan,
             "model_fallback_fraction": (float(np.mean(series["model_fallback"]))
                                         if self.residual is not None else 0.0),

@@ -11,7 +11,7 @@ Foot placement (motion_imitation's Raibert controller), per leg with hip positio
     target_z  = -(height_cmd - foot_radius) - 0.01     (1 cm into the ground: firm landing)
 
 The trajectory warps the phase s so the foot covers 80 % of the way in the first half of the
-swing, then descends slowly: s' = 0.8 sin(pi s) for s <= 1/2, else 0.8 + 0.4 (s - 1/2); x, y
+swing, then eases in: s' = 0.8 sin(pi s) for s <= 1/2, else 0.8 + 0.2 sin(pi (s - 1/2)); x, y
 interpolate linearly in s' and z follows the parabola through the lift-off height, the apex
 (max(start, end) + swing_height) at s' = 1/2 and the landing height.
 """
