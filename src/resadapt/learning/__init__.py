@@ -1,34 +1,30 @@
-"""The paper's core: online learners of the residual dynamics (numpy + numba only).
+"""Online learning of a control-affine model's residual (the paper's core; numpy and numba).
 
-- :class:`SlidingWindowRidge`: exact ridge regression over the last k samples (the paper's).
-- :class:`RecursiveLeastSquares`: RLS with exponential forgetting, for comparison.
-- :class:`BatchedSlidingWindowRidge`: N independent window learners, for sweeps.
-- :class:`ResidualModel`: nominal control-affine terms in, corrected terms out.
-- :class:`FiniteDifferenceAccel`: output accelerations from measured velocities.
+    SlidingWindowRidge        exact ridge regression on the last k samples (the paper's learner)
+    RecursiveLeastSquares     exponential-forgetting alternative under the same protocol
+    BatchedSlidingWindowRidge N independent window learners with a leading robot axis
+    ResidualModel             a_bar + W, b_bar + b for any nominal model; learns from ydd
+    FiniteDifferenceAccel     acceleration from measured velocities
+    make_learner              a learner from a LearnerConfig
+
+Importing this package does not import numba; the compiled kernels load (from numba's disk
+cache after the first time) when the first learner is built.
 """
 
 from resadapt.learning.accel import FiniteDifferenceAccel
-from resadapt.learning.residual import ResidualModel, make_learner
+from resadapt.learning.batched import BatchedSlidingWindowRidge
+from resadapt.learning.factory import make_learner
+from resadapt.learning.residual import ResidualModel
+from resadapt.learning.rls import RecursiveLeastSquares
 from resadapt.learning.settings import LearnerConfig
 from resadapt.learning.window import SlidingWindowRidge
 
 __all__ = [
+    "BatchedSlidingWindowRidge",
     "FiniteDifferenceAccel",
     "LearnerConfig",
+    "RecursiveLeastSquares",
     "ResidualModel",
     "SlidingWindowRidge",
     "make_learner",
 ]
-
-try:  # written alongside; optional until they land
-    from resadapt.learning.batched import BatchedSlidingWindowRidge  # noqa: F401
-
-    __all__.append("BatchedSlidingWindowRidge")
-except ImportError:  # pragma: no cover
-    pass
-try:
-    from resadapt.learning.rls import RecursiveLeastSquares  # noqa: F401
-
-    __all__.append("RecursiveLeastSquares")
-except ImportError:  # pragma: no cover
-    pass

@@ -98,36 +98,27 @@ def _rebuild_robot(r, u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_
     churn_l[r] = 0.0
 
 
+# Inner loops run over robots and are vectorized by LLVM only if they touch few arrays (it
+# guards each pair of possibly-overlapping arrays with a runtime check, at most 8 per loop):
+# hence three products per pass and one written array per loop.
+
+
 @njit(inline="always", **_OPTS)
-def _pass(out, src, a0, b0, a1, b1, a2, b2, a3, b3, nr):
-    """out = src - a0 b0 - a1 b1 - a2 b2 - a3 b3, subtracting in that order, per robot.
+def _pass(out, src, a0, b0, a1, b1, a2, b2, nr):
+    """out = src - a0 b0 - a1 b1 - a2 b2, subtracting in that order, per robot.
 
     Unused terms are zero rows: subtracting +0 leaves every value, hence the rounding of the
     single-robot kernel's one-term-at-a-time loop, unchanged.
     """
     for r in range(nr):
-        out[r] = (((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r]) - a3[r] * b3[r]
+        out[r] = ((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r]
 
 
 @njit(inline="always", **_OPTS)
-def _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, a3, b3, scale, nr):
+def _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, scale, nr):
     """``_pass`` followed by a per-robot scale."""
     for r in range(nr):
-        out[r] = ((((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r])
-                  - a3[r] * b3[r]) * scale[r]
-
-
-@njit(inline="always", **_OPTS)
-def _pass_back(out, src, a0, b0, a1, b1, a2, b2, a3, b3, scale, bias_acc, mu_i, w_out, publish,
-               nr):
-    """Last pass of a back-substitution entry: z = ``_pass_scaled``; bias -= z mu; publish z."""
-    for r in range(nr):
-        z = ((((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r])
-             - a3[r] * b3[r]) * scale[r]
-        out[r] = z
-        bias_acc[r] -= z * mu_i[r]
-        if publish[r]:
-            w_out[r] = z
+        out[r] = (((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r]) * scale[r]
 
 
 @njit(**_OPTS)
@@ -136,7 +127,7 @@ def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_wo
     """``_kernels._solve`` for robots r0..r1, publishing only where ``solve`` is set.
 
     Every sum of products runs in the same order as in the single-robot kernel (q = 0, 1, ...),
-    four terms per pass over the robots, the scaling fused into the last pass.
+    three terms per pass over the robots, the scaling fused into the last pass.
     """
     nr = r1 - r0
     ne, tl, cbr, sh = n_eff[r0:r1], tol[r0:r1], cbias[r0:r1], shrink[r0:r1]
@@ -144,15 +135,16 @@ def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_wo
     sv = solve[r0:r1]
     for r in range(nr):
         tl[r] = 0.0
+    for r in range(nr):
         cbr[r] = ne[r] * lb / (ne[r] + lb)
+    for r in range(nr):
         sh[r] = ne[r] / (ne[r] + lb)
     for i in range(m):
         cii, mi, gii = cuu[i, i, r0:r1], mu[i, r0:r1], gram[i, i, r0:r1]
         for r in range(nr):
-            g = (cii[r] + (cbr[r] * mi[r]) * mi[r]) + ridge
-            gii[r] = g
-            if g > tl[r]:
-                tl[r] = g
+            gii[r] = (cii[r] + (cbr[r] * mi[r]) * mi[r]) + ridge
+        for r in range(nr):
+            tl[r] = gii[r] if gii[r] > tl[r] else tl[r]
     for r in range(nr):
         tl[r] *= rtol
     if lb > 0.0:  # the c mu mu' and c mu nu' terms (exactly zero without bias regularization)
@@ -173,39 +165,35 @@ def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_wo
             src = out if lb > 0.0 else cuu[i, j, r0:r1]
             q = 0
             while True:
-                cnt = min(4, j - q)
+                cnt = min(3, j - q)
                 a0 = gram[i, q, r0:r1] if cnt > 0 else z0
                 b0 = gram[j, q, r0:r1] if cnt > 0 else z0
                 a1 = gram[i, q + 1, r0:r1] if cnt > 1 else z0
                 b1 = gram[j, q + 1, r0:r1] if cnt > 1 else z0
                 a2 = gram[i, q + 2, r0:r1] if cnt > 2 else z0
                 b2 = gram[j, q + 2, r0:r1] if cnt > 2 else z0
-                a3 = gram[i, q + 3, r0:r1] if cnt > 3 else z0
-                b3 = gram[j, q + 3, r0:r1] if cnt > 3 else z0
                 if q + cnt >= j:
-                    _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, a3, b3, dinv[j, r0:r1], nr)
+                    _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, dinv[j, r0:r1], nr)
                     break
-                _pass(out, src, a0, b0, a1, b1, a2, b2, a3, b3, nr)
+                _pass(out, src, a0, b0, a1, b1, a2, b2, nr)
                 src = out
                 q += cnt
         out = gram[i, i, r0:r1]
         q = 0
         while q < i:
-            cnt = min(4, i - q)
+            cnt = min(3, i - q)
             a0 = gram[i, q, r0:r1]
             a1 = gram[i, q + 1, r0:r1] if cnt > 1 else z0
             a2 = gram[i, q + 2, r0:r1] if cnt > 2 else z0
-            a3 = gram[i, q + 3, r0:r1] if cnt > 3 else z0
-            _pass(out, out, a0, a0, a1, a1, a2, a2, a3, a3, nr)
+            _pass(out, out, a0, a0, a1, a1, a2, a2, nr)
             q += cnt
+        for r in range(nr):
+            out[r] = out[r] if out[r] > tl[r] else tl[r]
+        for r in range(nr):
+            out[r] = np.sqrt(out[r])
         di = dinv[i, r0:r1]
         for r in range(nr):
-            a = out[r]
-            if not a > tl[r]:
-                a = tl[r]
-            lii = np.sqrt(a)
-            out[r] = lii
-            di[r] = 1.0 / lii
+            di[r] = 1.0 / out[r]
     # forward substitution
     for i in range(m):
         di = dinv[i, r0:r1]
@@ -214,52 +202,51 @@ def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_wo
             src = out if lb > 0.0 else cul[i, c, r0:r1]
             q = 0
             while True:
-                cnt = min(4, i - q)
+                cnt = min(3, i - q)
                 a0 = gram[i, q, r0:r1] if cnt > 0 else z0
                 b0 = rhs[q, c, r0:r1] if cnt > 0 else z0
                 a1 = gram[i, q + 1, r0:r1] if cnt > 1 else z0
                 b1 = rhs[q + 1, c, r0:r1] if cnt > 1 else z0
                 a2 = gram[i, q + 2, r0:r1] if cnt > 2 else z0
                 b2 = rhs[q + 2, c, r0:r1] if cnt > 2 else z0
-                a3 = gram[i, q + 3, r0:r1] if cnt > 3 else z0
-                b3 = rhs[q + 3, c, r0:r1] if cnt > 3 else z0
                 if q + cnt >= i:
-                    _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, a3, b3, di, nr)
+                    _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, di, nr)
                     break
-                _pass(out, src, a0, b0, a1, b1, a2, b2, a3, b3, nr)
+                _pass(out, src, a0, b0, a1, b1, a2, b2, nr)
                 src = out
                 q += cnt
-    # back substitution, accumulating the bias and publishing the weight on the last pass
-    for c in range(d):
-        bw, nc = bias_work[c, r0:r1], nu[c, r0:r1]
-        for r in range(nr):
-            bw[r] = nc[r]
+    # back substitution, then the bias b = shrink (nu - W mu) and the published weight
     for i in range(m - 1, -1, -1):
-        di, mi = dinv[i, r0:r1], mu[i, r0:r1]
+        di = dinv[i, r0:r1]
         for c in range(d):
             out = rhs[i, c, r0:r1]
             q = i + 1
             while True:
-                cnt = min(4, m - q)
+                cnt = min(3, m - q)
                 a0 = gram[q, i, r0:r1] if cnt > 0 else z0
                 b0 = rhs[q, c, r0:r1] if cnt > 0 else z0
                 a1 = gram[q + 1, i, r0:r1] if cnt > 1 else z0
                 b1 = rhs[q + 1, c, r0:r1] if cnt > 1 else z0
                 a2 = gram[q + 2, i, r0:r1] if cnt > 2 else z0
                 b2 = rhs[q + 2, c, r0:r1] if cnt > 2 else z0
-                a3 = gram[q + 3, i, r0:r1] if cnt > 3 else z0
-                b3 = rhs[q + 3, c, r0:r1] if cnt > 3 else z0
                 if q + cnt >= m:
-                    _pass_back(out, out, a0, b0, a1, b1, a2, b2, a3, b3, di,
-                               bias_work[c, r0:r1], mi, weight[c, i, r0:r1], sv, nr)
+                    _pass_scaled(out, out, a0, b0, a1, b1, a2, b2, di, nr)
                     break
-                _pass(out, out, a0, b0, a1, b1, a2, b2, a3, b3, nr)
+                _pass(out, out, a0, b0, a1, b1, a2, b2, nr)
                 q += cnt
     for c in range(d):
-        bw, bc = bias_work[c, r0:r1], bias[c, r0:r1]
+        bw, nc = bias_work[c, r0:r1], nu[c, r0:r1]
         for r in range(nr):
-            if sv[r]:
-                bc[r] = bw[r] * sh[r]
+            bw[r] = nc[r]
+        for i in range(m - 1, -1, -1):
+            zic, mi, wci = rhs[i, c, r0:r1], mu[i, r0:r1], weight[c, i, r0:r1]
+            for r in range(nr):
+                z = zic[r]
+                bw[r] -= z * mi[r]
+                wci[r] = z if sv[r] else wci[r]
+        bc = bias[c, r0:r1]
+        for r in range(nr):
+            bc[r] = bw[r] * sh[r] if sv[r] else bc[r]
 
 
 @njit(**_OPTS)
@@ -273,24 +260,28 @@ def _means(r0, r1, x_in, mu, dev, cdev, coef, inv, churn, scatter, sign, n_rows)
     c, iv, ch = coef[r0:r1], inv[r0:r1], churn[r0:r1]
     for i in range(n_rows):
         xi, mi, di, ci = x_in[i, r0:r1], mu[i, r0:r1], dev[i, r0:r1], cdev[i, r0:r1]
-        for r in range(nr):
-            e = xi[r] - mi[r]
-            di[r] = e
-            if sign > 0:
+        if sign > 0:
+            for r in range(nr):
+                e = xi[r] - mi[r]
+                di[r] = e
                 mi[r] += e * iv[r]
-            else:
+        else:
+            for r in range(nr):
+                e = xi[r] - mi[r]
+                di[r] = e
                 mi[r] -= e * iv[r]
-            ce = c[r] * e
+        for r in range(nr):
+            ce = c[r] * di[r]
             ci[r] = ce
-            ch[r] += ce * e
+            ch[r] += ce * di[r]
         if scatter.shape[0] > 0:
             sl = scatter[r0:r1]
-            for r in range(nr):
-                e2 = ci[r] * di[r]
-                if sign > 0:
-                    sl[r] += e2
-                else:
-                    sl[r] -= e2
+            if sign > 0:
+                for r in range(nr):
+                    sl[r] += ci[r] * di[r]
+            else:
+                for r in range(nr):
+                    sl[r] -= ci[r] * di[r]
 
 
 @njit(**_OPTS)
@@ -383,18 +374,18 @@ def _intake_lockstep(r0, r1, u, y, active, accepted, u_ring, label_ring, mu, nu,
         xo, xn, mi, ring = x_old[i, r0:r1], x_new[i, r0:r1], mu[i, r0:r1], u_ring[h, i, r0:r1]
         for r in range(nr):
             xo[r] = ring[r] if fl[r] else mi[r]
-            if okr[r]:
-                ring[r] = xn[r]
-            else:
-                xn[r] = mi[r]
+        for r in range(nr):
+            ring[r] = xn[r] if okr[r] else ring[r]
+        for r in range(nr):
+            xn[r] = xn[r] if okr[r] else mi[r]
     for j in range(d):
         yo, yn, nj, ring = y_old[j, r0:r1], y_new[j, r0:r1], nu[j, r0:r1], label_ring[h, j, r0:r1]
         for r in range(nr):
             yo[r] = ring[r] if fl[r] else nj[r]
-            if okr[r]:
-                ring[r] = yn[r]
-            else:
-                yn[r] = nj[r]
+        for r in range(nr):
+            ring[r] = yn[r] if okr[r] else ring[r]
+        for r in range(nr):
+            yn[r] = yn[r] if okr[r] else nj[r]
 
 
 @njit(**_OPTS)
@@ -475,8 +466,8 @@ def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_sample
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _rows_step(u, y, active, accepted, state, work, m, d, k, min_samples, rebuild_every,
-               ridge, lb, ratio, rtol, chunk):
+def _rows_step_parallel(u, y, active, accepted, state, work, m, d, k, min_samples,
+                        rebuild_every, ridge, lb, ratio, rtol, chunk):
     n_robots = u.shape[0]
     n_chunks = (n_robots + chunk - 1) // chunk
     for c in prange(n_chunks):
@@ -486,15 +477,26 @@ def _rows_step(u, y, active, accepted, state, work, m, d, k, min_samples, rebuil
                     rebuild_every, ridge, lb, ratio, rtol)
 
 
+@njit(**_OPTS)
+def _rows_step_serial(u, y, active, accepted, state, work, m, d, k, min_samples,
+                      rebuild_every, ridge, lb, ratio, rtol, chunk):
+    n_robots = u.shape[0]
+    for r0 in range(0, n_robots, chunk):
+        _chunk_step(r0, min(n_robots, r0 + chunk), u, y, active, accepted, state, work, m, d,
+                    k, min_samples, rebuild_every, ridge, lb, ratio, rtol)
+
+
 @functools.cache
-def rows_kernel(m: int, d: int):
+def rows_kernel(m: int, d: int, parallel: bool = True):
     """``step(u, y, active, accepted, state, work, k, min_samples, rebuild_every, ridge, lb,
-    ratio, rtol, chunk)`` compiled for sizes m, d (closure constants, as ``window_kernel``)."""
+    ratio, rtol, chunk)`` compiled for sizes m, d (closure constants, as ``window_kernel``);
+    chunks of robots in numba's threads if ``parallel``."""
     m, d = int(m), int(d)
+    driver = _rows_step_parallel if parallel else _rows_step_serial
 
     def step(u, y, active, accepted, state, work, k, min_samples, rebuild_every, ridge, lb,
              ratio, rtol, chunk):
-        _rows_step(u, y, active, accepted, state, work, m, d, k, min_samples, rebuild_every,
-                   ridge, lb, ratio, rtol, chunk)
+        driver(u, y, active, accepted, state, work, m, d, k, min_samples, rebuild_every,
+               ridge, lb, ratio, rtol, chunk)
 
     return njit(cache=True)(step)

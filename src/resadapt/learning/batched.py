@@ -11,6 +11,7 @@ from resadapt.learning._common import (
     min_samples_or_default,
     positive_float,
     positive_int,
+    read_only,
 )
 from resadapt.learning.window import CHURN_RATIO, PIVOT_RTOL, REBUILD_WINDOWS, SlidingWindowRidge
 
@@ -27,8 +28,10 @@ class BatchedSlidingWindowRidge:
     equal those of a single ``SlidingWindowRidge`` fed the same rows (bitwise with the numba
     backend; the numpy backend literally holds N single learners).
 
-    The compiled kernel stores the state robot-last and vectorizes across robots, so a step
-    of N = 1000 robots costs far less than 1000 single steps.
+    The compiled kernel stores the state robot-last and vectorizes across robots, in chunks
+    of ``CHUNK`` robots spread over numba's threads when ``parallel`` (numba.set_num_threads
+    sets how many). On a machine whose cores are already busy (e.g. one sweep worker per core)
+    pass ``parallel=False``: oversubscribed threads wait on each other.
     """
 
     def __init__(
@@ -42,6 +45,7 @@ class BatchedSlidingWindowRidge:
         min_samples: int | None = None,
         backend: str = "auto",
         rebuild_every: int | None = None,
+        parallel: bool = True,
     ):
         self.n_robots = n_robots
         self.n_inputs = n_inputs
@@ -52,6 +56,7 @@ class BatchedSlidingWindowRidge:
         self.min_samples = min_samples
         self.backend = backend
         self.rebuild_every = rebuild_every
+        self.parallel = parallel
 
         self._n = positive_int("n_robots", n_robots)
         self._m = m = positive_int("n_inputs", n_inputs)
@@ -62,19 +67,16 @@ class BatchedSlidingWindowRidge:
         self._min_samples = min_samples_or_default(min_samples, k, maximum=k)
         self._every = (REBUILD_WINDOWS * k if rebuild_every is None
                        else positive_int("rebuild_every", rebuild_every))
-        kernels = load_kernels(backend)
-        self.resolved_backend = "numpy" if kernels is None else "numba"
-        if kernels is None:
+        self.resolved_backend = "numpy" if load_kernels(backend) is None else "numba"
+        if self.resolved_backend == "numpy":
             self._singles = [
                 SlidingWindowRidge(m, d, window, ridge, regularize_bias, min_samples,
                                    backend="numpy", rebuild_every=rebuild_every)
                 for _ in range(self._n)
             ]
         else:
-            from resadapt.learning._kernels_batched import rows_kernel
-
-            self._kernel = rows_kernel(m, d)
             self._allocate()
+            self._bind()
         self._all = np.ones(self._n, dtype=np.bool_)
 
     # ---- state -----------------------------------------------------------------------------
@@ -86,6 +88,24 @@ class BatchedSlidingWindowRidge:
         self._work = allocate(n, m, d, k, WORK_FIELDS)
         self._st = dict(zip(STATE_FIELDS, self._state, strict=True))
         self._accepted = np.zeros(n, dtype=np.bool_)
+
+    def _bind(self) -> None:
+        """The compiled kernel and read-only views (rebuilt after unpickling)."""
+        from resadapt.learning._kernels_batched import rows_kernel
+
+        self._kernel = rows_kernel(self._m, self._d, bool(self.parallel))
+        self._views = (read_only(self._st["weight"]), read_only(self._st["bias"]))
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("_kernel", None)
+        state.pop("_views", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.resolved_backend == "numba":
+            self._bind()
 
     # ---- protocol --------------------------------------------------------------------------
     def learn(self, u, label, mask=None) -> np.ndarray:
@@ -126,6 +146,15 @@ class BatchedSlidingWindowRidge:
         if self.resolved_backend == "numpy":
             return np.stack([s.bias for s in self._singles])
         return np.ascontiguousarray(self._st["bias"].T)
+
+    def parameter_views(self) -> tuple[np.ndarray, np.ndarray]:
+        """Read-only live views of weight (d, m, N) and bias (d, N), robots last (no copy).
+
+        numba backend only; the layout is the kernel's own (``weight``/``bias`` give N first).
+        """
+        if self.resolved_backend == "numpy":
+            raise NotImplementedError("parameter_views needs the numba backend")
+        return self._views
 
     @property
     def n_samples(self) -> np.ndarray:

@@ -1,82 +1,114 @@
-"""The residual model: nominal control-affine terms in, corrected terms out (paper eqs. 3-5).
-
-Three lines turn someone else's model-based controller into the paper's method::
-
-    residual = ResidualModel(n_inputs=m, n_outputs=d)           # sliding-window ridge, k = 100
-    a, b = residual.correct(a_bar, b_bar)                       # before solving for u_t
-    residual.learn(u_prev, ydd_measured, a_bar_prev, b_bar_prev)  # once ydd of that step is known
-
-``learn`` forms the label ``ydd - (a_bar u + b_bar)`` (what the nominal model got wrong) with
-covariate ``u``; ``correct`` returns ``a_bar + weight`` and ``b_bar + bias``. The label of step t
-exists only after step t, so a controller predicts before it learns (STYLE habit 4).
-"""
+"""The residual model: corrects a nominal control-affine model with an online learner."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from resadapt.errors import ShapeError, UnknownChoiceError
-from resadapt.learning.settings import LearnerConfig
+from resadapt.errors import ConfigError
+from resadapt.learning._common import as_array, as_vector, positive_int
+from resadapt.learning.factory import make_learner  # re-exported: it used to live here
 from resadapt.learning.window import SlidingWindowRidge
+
+__all__ = ["ResidualModel", "make_learner"]
 
 
 class ResidualModel:
-    """Online residual ``ydd = (a_bar + W) u + (b_bar + b)`` around any nominal model.
+    """Learned correction of a nominal output model ydd = a_bar u + b_bar (paper eq. 5).
 
-    ``learner`` is any object with the online-learner protocol (``learn_one``, ``predict_one``,
-    ``weight``, ``bias``, ``n_samples``, ``ready``, ``reset``); default a
-    :class:`SlidingWindowRidge` with the paper's k = 100.
+    The plant is modelled as ydd = (a_bar + W) u + (b_bar + b), with W (d x m) and b (d,) the
+    parameters of ``learner`` (default: ``SlidingWindowRidge(n_inputs, n_outputs)``, the
+    paper's window of k = 100). a_bar and b_bar come from any black box, fresh every step.
+    Three lines added to someone else's controller::
+
+        residual = ResidualModel(n_inputs=m, n_outputs=d)  # once
+        a, b = residual.correct(a_bar, b_bar)              # each step: use a, b for u
+        residual.learn(u, ydd, a_bar, b_bar)               # when ydd after u is measured
+
+    ``learn`` builds the label ydd - (a_bar u + b_bar) of the paper and feeds (u, label) to the
+    learner. Samples with anything non-finite are refused (False, counted in
+    ``rejected_samples``) and change nothing. Until the learner is ``ready`` the correction is
+    zero, so ``correct`` returns the nominal terms.
     """
 
     def __init__(self, n_inputs: int, n_outputs: int, learner=None):
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
-        self.learner = SlidingWindowRidge(n_inputs, n_outputs) if learner is None else learner
-        self._refused = 0
-        self._label = np.zeros(n_outputs)
-        views = getattr(self.learner, "parameter_views", None)
-        self._views = views() if callable(views) else None
+        self._m = positive_int("n_inputs", n_inputs)
+        self._d = positive_int("n_outputs", n_outputs)
+        if learner is None:
+            learner = SlidingWindowRidge(self._m, self._d)
+        for attr, want in (("n_inputs", self._m), ("n_outputs", self._d)):
+            have = getattr(learner, attr, want)
+            if have != want:
+                raise ConfigError(f"learner has {attr}={have!r}, the model needs {want}")
+        self.learner = learner
+        self._rejected = 0
 
-    def _params(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._views is not None:
-            return self._views
-        return self.learner.weight, self.learner.bias
+    # ---- the two calls of the control loop ------------------------------------------------
+    def correct(self, a_bar, b_bar, out=None) -> tuple[np.ndarray, np.ndarray]:
+        """Corrected (a, b) = (a_bar + weight, b_bar + bias): new arrays, or into ``out``.
 
-    def correct(self, a_bar: np.ndarray, b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(a_bar + weight, b_bar + bias): the corrected terms, new arrays."""
-        w, b = self._params()
-        if a_bar.shape != w.shape or b_bar.shape != b.shape:
-            raise ShapeError(
-                f"correct expects a_bar {w.shape} and b_bar {b.shape}, "
-                f"got {np.shape(a_bar)} and {np.shape(b_bar)}"
-            )
-        return a_bar + w, b_bar + b
-
-    def label(self, u, ydd, a_bar, b_bar) -> np.ndarray:
-        """What the nominal model got wrong at this sample: ``ydd - (a_bar u + b_bar)``."""
-        return np.asarray(ydd, float) - (np.asarray(a_bar, float) @ np.asarray(u, float)
-                                         + np.asarray(b_bar, float))
+        a_bar: (d, m), b_bar: (d,). ``out``: optional preallocated (a, b) pair to write into.
+        """
+        w, b = self._parameters()
+        a_bar = as_array(a_bar, (self._d, self._m), "a_bar")
+        b_bar = as_vector(b_bar, self._d, "b_bar")
+        if out is None:
+            return a_bar + w, b_bar + b
+        a_out, b_out = out
+        np.add(a_bar, w, out=a_out)
+        np.add(b_bar, b, out=b_out)
+        return a_out, b_out
 
     def learn(self, u, ydd, a_bar, b_bar) -> bool:
-        """Learn from one finished step; False (and counted) if any input is non-finite."""
-        u = np.asarray(u, dtype=float)
-        label = self.label(u, ydd, a_bar, b_bar)
-        if not (np.all(np.isfinite(label)) and np.all(np.isfinite(u))):
-            self._refused += 1
+        """Learn from one step: input u (m,), measured output acceleration ydd (d,) and the
+        nominal terms a_bar (d, m), b_bar (d,) that were in force. False if refused."""
+        u = as_vector(u, self._m, "u")
+        ydd = as_vector(ydd, self._d, "ydd")
+        a_bar = as_array(a_bar, (self._d, self._m), "a_bar")
+        b_bar = as_vector(b_bar, self._d, "b_bar")
+        # non-finite ydd, b_bar or u propagate into the label, which the learner checks; a_bar
+        # needs its own check (an inf times a zero input is not guaranteed to reach the label)
+        if not math.isfinite(a_bar.sum()):
+            self._rejected += 1
             return False
-        return bool(self.learner.learn_one(u, label))
+        label = ydd - a_bar @ u - b_bar
+        accepted = self.learner.learn_one(u, label)
+        if not accepted:
+            self._rejected += 1
+        return accepted
+
+    # ---- inspection ------------------------------------------------------------------------
+    def label(self, u, ydd, a_bar, b_bar) -> np.ndarray:
+        """What the nominal model got wrong at this sample: ydd - (a_bar u + b_bar), (d,)."""
+        u = as_vector(u, self._m, "u")
+        a_bar = as_array(a_bar, (self._d, self._m), "a_bar")
+        return as_vector(ydd, self._d, "ydd") - a_bar @ u - as_vector(b_bar, self._d, "b_bar")
 
     def predict_one(self, u) -> np.ndarray:
-        """The residual's prediction of the label for input ``u``."""
+        """The learned residual of ydd for input u: weight @ u + bias."""
         return self.learner.predict_one(u)
+
+    def _parameters(self) -> tuple[np.ndarray, np.ndarray]:
+        views = getattr(self.learner, "parameter_views", None)
+        return views() if views is not None else (self.learner.weight, self.learner.bias)
 
     @property
     def weight(self) -> np.ndarray:
-        return self.learner.weight
+        """Learned correction of a (d x m), a copy."""
+        return np.array(self.learner.weight)
 
     @property
     def bias(self) -> np.ndarray:
-        return self.learner.bias
+        """Learned correction of b (d,), a copy."""
+        return np.array(self.learner.bias)
+
+    @property
+    def rejected_samples(self) -> int:
+        """Samples refused since construction or ``reset`` (non-finite anything)."""
+        return self._rejected
 
     @property
     def n_samples(self) -> int:
@@ -86,29 +118,11 @@ class ResidualModel:
     def ready(self) -> bool:
         return self.learner.ready
 
-    @property
-    def rejected_samples(self) -> int:
-        """Samples refused as non-finite, here or by the learner."""
-        return self._refused + int(getattr(self.learner, "n_rejected", 0))
-
     def reset(self) -> None:
+        """Forget everything learned; the correction is zero again."""
         self.learner.reset()
-        self._refused = 0
+        self._rejected = 0
 
-
-def make_learner(config: LearnerConfig, n_inputs: int, n_outputs: int):
-    """The learner ``config`` names, for ``n_inputs`` covariates and ``n_outputs`` labels."""
-    min_samples = config.min_samples or None
-    if config.method == "window":
-        return SlidingWindowRidge(
-            n_inputs, n_outputs, window=config.window, ridge=config.ridge,
-            regularize_bias=config.regularize_bias, min_samples=min_samples,
-        )
-    if config.method == "rls":
-        from resadapt.learning.rls import RecursiveLeastSquares
-
-        return RecursiveLeastSquares(
-            n_inputs, n_outputs, forgetting=config.forgetting, ridge=config.ridge,
-            min_samples=min_samples,
-        )
-    raise UnknownChoiceError("learner method", config.method, ("window", "rls"))
+    def __repr__(self) -> str:
+        return (f"ResidualModel(n_inputs={self.n_inputs!r}, n_outputs={self.n_outputs!r}, "
+                f"learner={self.learner!r})")

@@ -20,3 +20,6 @@ class LearnerConfig:
         default=0, metadata={"help": "samples before the residual is used; 0 = window"}
     )
     forgetting: float = field(default=0.99, metadata={"help": "RLS forgetting factor"})
+    backend: Literal["auto", "numba", "numpy"] = field(
+        default="auto", metadata={"help": "auto: numba if installed; numpy: pure reference"}
+    )

@@ -66,7 +66,7 @@ class SlidingWindowRidge:
 
     solved by an m x m Cholesky shared by the d outputs. Round-off of the add/remove updates is
     wiped by recomputing the statistics exactly from the ring buffer every ``rebuild_every``
-    samples (default: 4 windows, so amortized O(m (m + d)) per sample), and also early when
+    samples (default: 16 windows, so amortized O(m (m + d)) per sample), and also early when
     the mass that went through the window since the last rebuild exceeds ``CHURN_RATIO`` times
     what is left (a large transient leaving the window): the parameters then stay within
     round-off of a batch fit for any number of steps.
@@ -75,8 +75,13 @@ class SlidingWindowRidge:
     returns False, counts them in ``n_rejected`` and leaves everything else untouched. Wrong
     shapes raise ``ShapeError``.
 
-    ``backend``: ``"numba"`` (one fused compiled call per sample), ``"numpy"`` (the readable
-    reference) or ``"auto"`` (numba if importable).
+    ``weight`` and ``bias`` return copies (safe to keep); ``parameter_views()`` returns
+    read-only views that follow the learner, for hot paths that read them every step.
+
+    ``backend``: ``"numba"`` (one fused compiled call per sample, about 0.5 us at m = d = 6),
+    ``"numpy"`` (the readable reference) or ``"auto"`` (numba if importable). The numba kernel
+    is compiled for the sizes (m, d) at the first construction and cached on disk, so a new
+    size costs a few seconds once per machine.
     """
 
     def __init__(
@@ -106,9 +111,6 @@ class SlidingWindowRidge:
         self._min_samples = min_samples_or_default(min_samples, k, maximum=k)
         every = (REBUILD_WINDOWS * k if rebuild_every is None
                  else positive_int("rebuild_every", rebuild_every))
-        kernels = load_kernels(backend)
-        self.resolved_backend = "numpy" if kernels is None else "numba"
-        self._step = _reference.window_learn if kernels is None else kernels.window_kernel(m, d)
 
         s, size = window_layout(m, d, k)
         s[S_MIN], s[S_REBUILD_EVERY] = self._min_samples, every
@@ -118,10 +120,28 @@ class SlidingWindowRidge:
         f[F_CHURN_RATIO] = CHURN_RATIO
         f[F_PIVOT_RTOL] = PIVOT_RTOL
         self._f, self._s = f, s
+        self._m, self._d = m, d
+        self._bind()
+
+    def _bind(self) -> None:
+        """Kernel and views of the state (rebuilt after unpickling)."""
+        m, d, f, s = self._m, self._d, self._f, self._s
+        kernels = load_kernels(self.backend)
+        self.resolved_backend = "numpy" if kernels is None else "numba"
+        self._step = _reference.window_learn if kernels is None else kernels.window_kernel(m, d)
         self._w = f[s[O_W]:s[O_W] + d * m].reshape(d, m)
         self._b = f[s[O_B]:s[O_B] + d]
         self._views = (read_only(self._w), read_only(self._b))
-        self._m, self._d = m, d
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        for key in ("_step", "_w", "_b", "_views"):
+            del state[key]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def learn_one(self, u, label) -> bool:
         """Add one sample (u: (m,), label: (d,)) and refit. False if refused as non-finite."""

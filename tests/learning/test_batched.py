@@ -1,0 +1,115 @@
+"""BatchedSlidingWindowRidge equals N separate SlidingWindowRidge learners."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from resadapt.errors import ShapeError
+from resadapt.learning import BatchedSlidingWindowRidge, SlidingWindowRidge
+
+
+def robots_stream(rng, steps, n, m, d, nan_rate=0.0):
+    w = rng.normal(0, 1, (n, d, m))
+    u = 3.0 + rng.normal(0, 1, (steps, n, m))
+    y = np.einsum("rdm,trm->trd", w, u) + 0.05 * rng.normal(0, 1, (steps, n, d))
+    bad = rng.random((steps, n)) < nan_rate
+    u[bad, 0] = np.nan
+    return u, y
+
+
+@pytest.mark.parametrize("regularize_bias", [False, True], ids=["free-bias", "ridge-bias"])
+@pytest.mark.parametrize("nan_rate", [0.0, 0.05], ids=["clean", "5%-nan"])
+def test_equals_separate_learners(regularize_bias, nan_rate):
+    """Bitwise, including robots whose refused samples put their ring buffer out of step."""
+    rng = np.random.default_rng(0)
+    n, m, d, k, steps = 37, 6, 6, 12, 120
+    u, y = robots_stream(rng, steps, n, m, d, nan_rate)
+    mask = rng.random((steps, n)) > 0.1
+    batched = BatchedSlidingWindowRidge(n, m, d, window=k, ridge=0.01, min_samples=5,
+                                        regularize_bias=regularize_bias, rebuild_every=30)
+    singles = [SlidingWindowRidge(m, d, window=k, ridge=0.01, min_samples=5,
+                                  regularize_bias=regularize_bias, rebuild_every=30)
+               for _ in range(n)]
+    for t in range(steps):
+        accepted = batched.learn(u[t], y[t], mask=mask[t])
+        expected = [bool(mask[t, r]) and s.learn_one(u[t, r], y[t, r])
+                    for r, s in enumerate(singles)]
+        np.testing.assert_array_equal(accepted, expected)
+    np.testing.assert_array_equal(batched.weight, np.stack([s.weight for s in singles]))
+    np.testing.assert_array_equal(batched.bias, np.stack([s.bias for s in singles]))
+    np.testing.assert_array_equal(batched.n_samples, [s.n_samples for s in singles])
+    np.testing.assert_array_equal(batched.n_rejected, [s.n_rejected for s in singles])
+    np.testing.assert_array_equal(batched.ready, [s.ready for s in singles])
+    if nan_rate:
+        assert batched.n_rejected.sum() > 0
+
+
+def test_numpy_backend_equals_numba_backend():
+    rng = np.random.default_rng(1)
+    n, m, d, k = 5, 2, 2, 8
+    u, y = robots_stream(rng, 40, n, m, d, nan_rate=0.1)
+    a = BatchedSlidingWindowRidge(n, m, d, window=k, backend="numba")
+    b = BatchedSlidingWindowRidge(n, m, d, window=k, backend="numpy")
+    for t in range(40):
+        np.testing.assert_array_equal(a.learn(u[t], y[t]), b.learn(u[t], y[t]))
+    np.testing.assert_allclose(a.weight, b.weight, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(a.bias, b.bias, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(a.predict(np.ones((n, m))), b.predict(np.ones((n, m))),
+                               atol=1e-10)
+
+
+def test_serial_equals_parallel():
+    rng = np.random.default_rng(3)
+    n, m, d = 300, 2, 2
+    u, y = robots_stream(rng, 30, n, m, d, nan_rate=0.05)
+    a = BatchedSlidingWindowRidge(n, m, d, window=8, parallel=True)
+    b = BatchedSlidingWindowRidge(n, m, d, window=8, parallel=False)
+    for t in range(30):
+        a.learn(u[t], y[t])
+        b.learn(u[t], y[t])
+    np.testing.assert_array_equal(a.weight, b.weight)
+    np.testing.assert_array_equal(a.bias, b.bias)
+
+
+def test_predict_and_partial_reset():
+    rng = np.random.default_rng(2)
+    n, m, d = 4, 2, 2
+    u, y = robots_stream(rng, 30, n, m, d)
+    learner = BatchedSlidingWindowRidge(n, m, d, window=10)
+    for t in range(30):
+        learner.learn(u[t], y[t])
+    pred = learner.predict(u[-1])
+    np.testing.assert_allclose(pred, np.einsum("rdm,rm->rd", learner.weight, u[-1])
+                               + learner.bias)
+    learner.reset([0, 2])
+    np.testing.assert_array_equal(learner.n_samples, [0, 10, 0, 10])
+    assert not learner.weight[0].any() and learner.weight[1].any()
+    learner.reset()
+    assert not learner.n_samples.any() and not learner.weight.any()
+
+
+def test_shapes_are_checked():
+    learner = BatchedSlidingWindowRidge(3, 2, 2, window=4)
+    with pytest.raises(ShapeError):
+        learner.learn(np.zeros((3, 3)), np.zeros((3, 2)))
+    with pytest.raises(ShapeError):
+        learner.learn(np.zeros((3, 2)), np.zeros((3, 2)), mask=np.ones(2, bool))
+
+
+def test_pickle_round_trip_and_views():
+    import pickle
+
+    rng = np.random.default_rng(4)
+    u, y = robots_stream(rng, 15, 3, 2, 2)
+    learner = BatchedSlidingWindowRidge(3, 2, 2, window=5)
+    for t in range(10):
+        learner.learn(u[t], y[t])
+    clone = pickle.loads(pickle.dumps(learner))
+    for t in range(10, 15):
+        learner.learn(u[t], y[t])
+        clone.learn(u[t], y[t])
+    np.testing.assert_array_equal(clone.weight, learner.weight)
+    w_view, b_view = learner.parameter_views()
+    np.testing.assert_array_equal(w_view.transpose(2, 0, 1), learner.weight)
+    np.testing.assert_array_equal(b_view.T, learner.bias)
