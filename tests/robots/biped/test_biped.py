@@ -241,7 +241,9 @@ def test_scenarios_and_overrides_change_the_plant():
 
 
 @pytest.mark.parametrize("key,value", [("mass_scale", "-1"), ("clf.eps", "0"),
-                                       ("torque_limit", "0"), ("impact_skip_steps", "0")])
+                                       ("torque_limit", "0"), ("impact_skip_steps", "0"),
+                                       ("sample_cutoff_hz", "600"), ("speed.gain", "-1"),
+                                       ("speed.max_mps", "0"), ("impact_window", "drop")])
 def test_bad_values_raise_config_error(key, value):
     with pytest.raises(ConfigError):
         apply_overrides(SPEC.default_config(), {key: value})
@@ -318,11 +320,55 @@ def test_fall_is_reported_and_stops_the_loop():
 
 
 @needs_learning
-def test_short_residual_walk_on_mass2x():
+def test_residual_walks_mass2x_and_learns_the_applied_torque():
+    """The CI version of the paper's Fig. 3 (the nominal controller falls at ~1.1 s, above).
+
+    5 s of mass2x: no fall, windows restored at touchdowns, tracking after the first second
+    within 3x the nominal controller's on the nominal plant, and every learned covariate is
+    the torque the plant applied in that period (motor order mapped to stance order).
+    """
     robot = make("mass2x", "residual")
-    result = run_loop(robot, 2.5)
+    learned, applied = [], []
+    learn = robot.residual.learn
+
+    def spy(stance, u, ydd, a_bar, b_bar):
+        learned.append(np.array(u))
+        applied.append(robot.data.ctrl[list(np.array(stance_dofs(stance)) - 3)].copy())
+        return learn(stance, u, ydd, a_bar, b_bar)
+
+    robot.residual.learn = spy
+    result = run_loop(robot, 5.0)
     assert not result.fell, result.fall_reason
-    assert result.series["residual_weight_norm"][-1] > 0.0
+    s = result.series
+    assert robot.metrics(s)["steps"] >= 11 and robot.residual.restores >= 8
+    late = s["t"] > 1.0
+    assert np.sqrt(np.mean(s["y"][late] ** 2)) < 3 * 0.0025
+    assert np.all(np.abs(s["torque"]) <= robot.config.torque_limit + 1e-6)
+    # learn() runs in control() before the new torque is written, so ctrl still holds the
+    # torque applied over the period the sample describes
+    np.testing.assert_allclose(np.array(learned), np.array(applied), atol=1e-9)
+
+
+def test_touchdown_reorders_the_last_input_for_the_smoothing_term():
+    """The QP compares u with the last input motor by motor: at a touchdown the halves swap."""
+    robot = make()
+    seen = []
+    solve = robot.qp.solve
+
+    def spy(eta, a, b):
+        seen.append((robot.n_impacts, robot.qp.u_prev.copy()))
+        return solve(eta, a, b)
+
+    robot.qp.solve = spy
+    last_motor_torque = None
+    while robot.n_impacts == 0:
+        last_motor_torque = robot.data.ctrl.copy()  # right hip, right knee, left hip, left knee
+        robot.control()
+        robot.advance()
+    u_prev = next(u for n, u in seen if n == 1)  # the solve of the touchdown step
+    assert robot.stance == C.LEFT
+    # new stance order [left hip, left knee, right hip, right knee] of the motors' last torque
+    np.testing.assert_allclose(u_prev, last_motor_torque[[2, 3, 0, 1]])
 
 
 def test_plot_comparison_writes_a_file(nominal_walk, tmp_path):

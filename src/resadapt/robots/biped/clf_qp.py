@@ -2,7 +2,7 @@
 
 Decision variables x = [u (4, stance order) [N m]; delta (slack)]::
 
-    minimize    w_u u'u + w_mu |a u + b|^2 + w_s |u - u_prev|^2 + p delta^2
+    minimize    w_u u'u + w_mu |a u + b - mu_t|^2 + w_s |u - u_prev|^2 + p delta^2
     subject to  L_f V + L_g V (a u + b) <= -c V + delta        (C1 with C2 substituted)
                 -u_max <= u <= u_max                           (C3)
 
@@ -10,9 +10,18 @@ The paper's cost is u'u (w_mu = 0). At 1 kHz that leaves every output accelerati
 to L_g V free: near eta = 0 the constraint barely binds, the legs fall for a period and the
 sampled system chatters on the constraint boundary with V creeping up. A weight on the
 output acceleration mu = a u + b (the min-norm RES-CLF QP of Galloway et al. 2015) removes
-that; ``w_u`` keeps the torque term of the paper. ``w_s`` (default 0) optionally penalises the
-change from the last input. All are settable (``clf.torque_weight``, ``clf.accel_weight``,
-``clf.smooth_weight``).
+that; ``w_u`` keeps the torque term of the paper. ``w_s`` penalises the change from the last
+input (``u_prev``, the motors' last torques in the current stance order): without it the
+solution, pinned to the constraint, alternates between two torques every period on the heavy
+plants and excites the compliant stance contact (measured on mass2x: with the plant's own
+parameters in the controller's model the torques still alternate by ~80 N m from one period
+to the next; with the learned residual they go bang-bang at +-150 N m for tens of ms, the
+stance foot's normal force swings 0-2000 N and labels are off by 10^2 rad/s^2, until it
+falls). The acceleration target ``mu_t`` is 0 (min-norm, default) or the RES-CLF's own LQR
+feedback -K_eps eta (``accel_target = "lqr"``, which tracks a linear feedback and leaves the
+constraint inactive most of the time; measured: with it the nominal controller itself walks
+mass2x). All are settable (``clf.torque_weight``, ``clf.accel_weight``, ``clf.smooth_weight``,
+``clf.accel_target``).
 
 with (a, b) = (a_bar, b_bar) for the nominal controller and (a_bar + a_res, b_bar + b_res)
 with the online residual. The QP is built into a :class:`QuadraticProgram` (inspectable), then
@@ -31,8 +40,11 @@ from resadapt.control.qp import QPResult, QuadraticProgram, solve_qp
 
 @numba.njit(cache=True)
 def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weight, u_prev,
-                 smooth_weight, H, g, A, upper):
-    """Fill H (m+1 square), g, A (1 x m+1), upper (1); return (V, L_f V)."""
+                 smooth_weight, k_target, H, g, A, upper):
+    """Fill H (m+1 square), g, A (1 x m+1), upper (1); return (V, L_f V).
+
+    ``k_target`` (m x 2m): the acceleration target is mu_t = -k_target eta (zeros: min-norm).
+    """
     m = a.shape[0]
     n2 = 2 * m
     pe = np.zeros(n2)
@@ -62,6 +74,12 @@ def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weig
             H[r, c] = 0.0
         g[r] = 0.0
     w = 2.0 * accel_weight
+    b_t = np.empty(m)  # b - mu_t
+    for i in range(m):
+        acc = b[i]
+        for j in range(n2):
+            acc += k_target[i, j] * eta[j]
+        b_t[i] = acc
     for r in range(m):
         for c in range(m):
             acc = 0.0
@@ -71,7 +89,7 @@ def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weig
         H[r, r] += 2.0 * (torque_weight + smooth_weight)
         acc = 0.0
         for i in range(m):
-            acc += a[i, r] * b[i]
+            acc += a[i, r] * b_t[i]
         g[r] = w * acc - 2.0 * smooth_weight * u_prev[r]
     H[m, m] = 2.0 * slack_weight
     return v, lfv
@@ -82,8 +100,11 @@ class ClfQp:
 
     def __init__(self, clf: RESCLF, torque_limit: float, slack_weight: float,
                  solver: str = "daqp", torque_weight: float = 1.0, accel_weight: float = 0.0,
-                 smooth_weight: float = 0.0):
+                 smooth_weight: float = 0.0, accel_target: str = "zero"):
         self.clf = clf
+        self.accel_target = accel_target
+        self._k_target = (clf.K_eps.copy() if accel_target == "lqr"
+                          else np.zeros_like(clf.K_eps))
         self.smooth_weight = smooth_weight
         self.u_prev = np.zeros(clf.n)  # last applied input, for the smoothing term
         self.torque_weight = torque_weight
@@ -106,7 +127,7 @@ class ClfQp:
         upper = np.empty(1)
         self.V, self.LfV = build_kernel(
             eta, a, b, self.clf.P_eps, self.clf.rate, self.torque_weight, self.accel_weight,
-            self.slack_weight, self.u_prev, self.smooth_weight, H, g, A, upper,
+            self.slack_weight, self.u_prev, self.smooth_weight, self._k_target, H, g, A, upper,
         )
         return QuadraticProgram(H, g, A, self._lower, upper, self._lb, self._ub)
 

@@ -3,14 +3,17 @@
 Each control period (1 kHz):
 
 1. read the plant's joint positions and velocities; if the swing foot touches the ground past
-   ``impact_min_phase``, swap the stance label (a step);
+   ``impact_min_phase``, swap the stance label (a step): the overspeed limiter (:mod:`speed`)
+   sets the new step's swing-hip coefficients, the last input is re-ordered for the new
+   stance (the QP's smoothing term compares motor with motor), the residual's window is
+   restored (:mod:`stance_residual`);
 2. outputs y, dy, J_y of the Bezier virtual constraints (:mod:`gait`);
 3. learn from the last step: label = ydd_measured - (a_bar u + b_bar) of the last step, with
    ydd_measured the finite difference of dy (forward difference over the period in which u was
-   held). Samples whose difference straddles an impact, or in the ``impact_skip_steps`` after
-   one (the soft impact lasts a few ms, and the outputs are relabelled), are not learned from;
-   the window keeps the earlier samples: in stance-relative coordinates the end of one step
-   and the start of the next are neighbouring states;
+   held), and covariate u the torque the plant applied (the QP keeps |u| within the limit the
+   plant clips at, so commanded = applied). Samples whose difference straddles an impact, or
+   in the ``impact_skip_steps`` after one (the soft impact settles in ~20-30 ms), are not
+   learned from. Covariate and label pass through the same low-pass (``sample_cutoff_hz``);
 4. nominal terms a_bar, b_bar at the measured state (:mod:`dynamics`), corrected by the residual;
 5. CLF-QP -> u (stance order), mapped to the right/left motors.
 
@@ -32,6 +35,8 @@ from resadapt.robots.biped.dynamics import NominalDynamics, stance_dofs
 from resadapt.robots.biped.gait import Gait, load_gait, output_kernel
 from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.robots.biped.scenarios import BipedConfig
+from resadapt.robots.biped.speed import OverspeedLimiter
+from resadapt.robots.biped.stance_residual import StanceResidual
 
 MIN_HIP_HEIGHT_M = 0.5
 MAX_TORSO_PITCH_RAD = 0.8
@@ -42,6 +47,14 @@ def _learning_api():
     from resadapt.learning import FiniteDifferenceAccel, ResidualModel, make_learner
 
     return FiniteDifferenceAccel, ResidualModel, make_learner
+
+
+def _lowpass_alpha(cutoff_hz: float) -> float:
+    """First-order low-pass gain per control period for ``cutoff_hz`` (0: no filter)."""
+    if cutoff_hz <= 0.0:
+        return 1.0
+    dt = C.CONTROL_PERIOD_S
+    return dt / (dt + 1.0 / (2.0 * math.pi * cutoff_hz))
 
 
 class BipedRobot:
@@ -65,13 +78,19 @@ class BipedRobot:
         clf = RESCLF.design(4, config.clf.eps, rate_scale=config.clf.rate_scale)
         self.qp = ClfQp(clf, config.torque_limit, config.clf.slack_weight, config.clf.solver,
                         config.clf.torque_weight, config.clf.accel_weight,
-                        config.clf.smooth_weight)
+                        config.clf.smooth_weight, config.clf.accel_target)
         self.residual = None
         self._accel = None
         if controller == "residual":
             fd, residual_model, make_learner = _learning_api()
             self._fd_cls = fd
-            self.residual = residual_model(4, 4, make_learner(config.learner, 4, 4))
+            lc = config.learner
+            self.residual = StanceResidual(
+                lambda: residual_model(4, 4, make_learner(lc, 4, 4)),
+                window=lc.window if lc.method == "window" else None,
+                restore=config.impact_window == "restore",
+                filter_alpha=_lowpass_alpha(config.sample_cutoff_hz),
+            )
             self._accel = self._new_accel()
         self._substeps = max(1, round(C.CONTROL_PERIOD_S / C.PHYSICS_TIMESTEP_S))
         m = self.model
@@ -81,6 +100,9 @@ class BipedRobot:
         self.qp_failures = 0
         self.n_impacts = 0
         self._last_impact_s = -math.inf
+        sc = config.speed
+        self.speed = OverspeedLimiter(self.gait, sc.gain, sc.max_mps, sc.max_offset_rad)
+        self._alpha = self.speed.alpha
         self.stance = C.RIGHT
         self._skip = 0
         self._prev_u = np.zeros(4)
@@ -142,10 +164,16 @@ class BipedRobot:
             self.stance = 1 - self.stance
             self.n_impacts += 1
             self._skip = self.config.impact_skip_steps
+            self._alpha = self.speed.touchdown(d.time, float(q[C.IX]))
+            # the motors keep their torques; in the new stance order the halves swap
+            up = self.qp.u_prev
+            up[:] = (up[2], up[3], up[0], up[1])
             self._last_impact_s = d.time
             impact = True
+            if self.residual is not None:
+                self.residual.touchdown(self.stance)
         g = self.gait
-        s, _ = output_kernel(q, qd, self.stance, g.alpha, g.theta_start, g.theta_end,
+        s, _ = output_kernel(q, qd, self.stance, self._alpha, g.theta_start, g.theta_end,
                              self._y, self._dy, self._jac_y, self._jy_dqd, self._work)
         self._s = s
         if self.residual is not None:
@@ -155,7 +183,7 @@ class BipedRobot:
             if self._skip > 0:
                 self._skip -= 1
             elif ydd is not None and self._have_prev:
-                self.residual.learn(self._prev_u, ydd, self._prev_a, self._prev_b)
+                self.residual.learn(self.stance, self._prev_u, ydd, self._prev_a, self._prev_b)
         a_bar, b_bar = self.nominal.terms(q, qd, self.stance, self._jac_y, self._jy_dqd)
         if self.residual is not None:
             a, b = self.residual.correct(a_bar, b_bar)
@@ -207,6 +235,7 @@ class BipedRobot:
             "residual_weight_norm": w,
             "residual_bias_norm": bias,
             "qp_found": float(self._found),
+            "step_offset": self.speed.offset_rad,
         }
 
     def advance(self) -> None:

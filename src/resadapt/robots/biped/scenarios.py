@@ -60,7 +60,11 @@ class ClfConfig:
         default=1.0, metadata={"help": "QP weight on |a u + b|^2 (output acceleration)"}
     )
     smooth_weight: float = field(
-        default=0.0, metadata={"help": "QP weight on |u - u_prev|^2 [1/(N m)^2]"}
+        default=5.0, metadata={"help": "QP weight on |u - u_prev|^2 [1/(N m)^2]"}
+    )
+    accel_target: Literal["zero", "lqr"] = field(
+        default="zero",
+        metadata={"help": "the accel term's target: 0 (min-norm) or the LQR feedback -K eta"},
     )
     solver: Literal["daqp", "quadprog"] = field(default="daqp", metadata={"help": "QP solver"})
 
@@ -72,6 +76,41 @@ class ClfConfig:
             raise ConfigError(f"bad value {value!r} for {key}; expected a finite number >= 0")
 
     validate_accel_weight = validate_smooth_weight = validate_torque_weight
+
+
+@dataclass(frozen=True)
+class SpeedConfig:
+    """Event-based overspeed limiter (``speed.*`` keys, :mod:`resadapt.robots.biped.speed`)."""
+
+    gain: float = field(
+        default=0.3,
+        metadata={"help": "swing-hip end offset per m/s above max_mps [rad s/m]; 0 = off"},
+    )
+    max_mps: float = field(
+        default=0.75, metadata={"help": "step speed above which steps lengthen [m/s] (gait design)"}
+    )
+    max_offset_rad: float = field(
+        default=0.1, metadata={"help": "bound on the swing-hip end offset [rad]"}
+    )
+
+    validate_max_mps = validate_max_offset_rad = staticmethod(_positive)
+
+    @staticmethod
+    def validate_gain(value: float, key: str) -> None:
+        if not (value >= 0.0 and math.isfinite(value)):
+            raise ConfigError(f"bad value {value!r} for {key}; expected a finite number >= 0")
+
+
+def _biped_learner() -> LearnerConfig:
+    """The paper's k = 100 with a ridge the biped's torques support (see docs/biped.md)."""
+    return LearnerConfig(ridge=BIPED_RIDGE)
+
+
+# Ridge on the residual weight [(N m)^2]. Covariates are torques: over a k = 100 window the
+# centred torque scatter has median eigenvalues ~20, 70, 700, 2e4 (N m)^2 on mass2x, over
+# k = 10 the smallest three are ~0. 10 (N m)^2 leaves directions the window excites by more
+# than ~0.3 N m rms (k = 100) alone and keeps the unexcited ones near zero.
+BIPED_RIDGE = 10.0
 
 
 @dataclass(frozen=True)
@@ -93,11 +132,22 @@ class BipedConfig:
     impact_skip_steps: int = field(
         default=30, metadata={"help": "control steps after an impact not learned from"}
     )
+    impact_window: Literal["restore", "keep"] = field(
+        default="restore",
+        metadata={"help": "at touchdown, restore the first window of this leg's last stance "
+                          "(restore) or keep the pre-impact samples (keep: paper's plain window)"},
+    )
+    sample_cutoff_hz: float = field(
+        default=100.0,
+        metadata={"help": "same low-pass on the learner's covariate u and label [Hz]; 0 = off"},
+    )
     accel_cutoff_hz: float = field(
-        default=0.0, metadata={"help": "low-pass on the differenced ydd label [Hz]; 0 = off"}
+        default=0.0,
+        metadata={"help": "low-pass on ydd only [Hz], lags the label behind u; 0 = off"},
     )
     clf: ClfConfig = field(default_factory=ClfConfig)
-    learner: LearnerConfig = field(default_factory=LearnerConfig)
+    speed: SpeedConfig = field(default_factory=SpeedConfig)
+    learner: LearnerConfig = field(default_factory=_biped_learner)
 
     validate_input_scale = validate_friction = staticmethod(_positive)
 
@@ -110,6 +160,16 @@ class BipedConfig:
     def validate_impact_skip_steps(value: int, key: str) -> None:
         if value < 1:
             raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 1")
+
+    @staticmethod
+    def validate_sample_cutoff_hz(value: float, key: str) -> None:
+        if not (0.0 <= value < 500.0):
+            raise ConfigError(
+                f"bad value {value!r} for {key}; expected 0 (off) or a cut-off below the "
+                "500 Hz Nyquist frequency of the 1 kHz loop"
+            )
+
+    validate_accel_cutoff_hz = validate_sample_cutoff_hz
 
 
 def default_config() -> BipedConfig:
