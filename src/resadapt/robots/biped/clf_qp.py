@@ -35,7 +35,8 @@ import numba
 import numpy as np
 
 from resadapt.control.clf import RESCLF
-from resadapt.control.qp import QPResult, QuadraticProgram, solve_qp
+from resadapt.control.qp import SOLVERS, QPResult, QuadraticProgram, solve_qp
+from resadapt.errors import UnknownChoiceError
 
 
 @numba.njit(cache=True)
@@ -101,6 +102,8 @@ class ClfQp:
     def __init__(self, clf: RESCLF, torque_limit: float, slack_weight: float,
                  solver: str = "daqp", torque_weight: float = 1.0, accel_weight: float = 0.0,
                  smooth_weight: float = 0.0, accel_target: str = "zero"):
+        if solver not in SOLVERS:  # misuse raises here, so the loop's catch cannot hide it
+            raise UnknownChoiceError("QP solver", solver, SOLVERS)
         self.clf = clf
         self.accel_target = accel_target
         self._k_target = (clf.K_eps.copy() if accel_target == "lqr"
@@ -134,8 +137,12 @@ class ClfQp:
     def solve(
         self, eta: np.ndarray, a: np.ndarray, b: np.ndarray
     ) -> tuple[QPResult, QuadraticProgram]:
+        """Build and solve; a solver error comes back as ``found=False``, never raised."""
         qp = self.build(eta, a, b)
-        return solve_qp(qp, self.solver), qp
+        try:
+            return solve_qp(qp, self.solver), qp
+        except Exception as exc:  # noqa: BLE001  (runtime failure is data, never raise in the loop)
+            return QPResult(False, None, 0.0, f"{self.solver} error: {exc}"), qp
 
     def vdot(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> float:
         """V_dot under the model (a, b) for input ``u``."""

@@ -19,6 +19,15 @@ Each control period (1 kHz):
 
 Inputs and outputs are stance-relative ([stance hip, stance knee, swing hip, swing knee]);
 the recorded ``torque`` is in motor order [right hip, right knee, left hip, left knee].
+
+Sensor faults (``faults.*``): joint positions and velocities are read through a
+:class:`~resadapt.sim.faults.SensorGuard` (built only when a rate is > 0, so the normal loop
+reads the simulator's data directly). A NaN/inf or dropped reading is replaced by the last
+good one (counted in ``sensor_faults``); that step's controller acts on it, no touchdown is
+detected on it (the foot switch arrives with the same reading; the touchdown is seen on the
+next fresh step), and the two learning samples whose difference spans it are skipped (counted
+in ``rejected_samples``). A failed QP falls back to :meth:`ClfQp.fallback` (``qp_failures``).
+``profile=true`` times the control step's phases (:meth:`BipedRobot.timing_breakdown_us`).
 """
 
 from __future__ import annotations
@@ -41,6 +50,7 @@ from resadapt.robots.biped.stance_residual import StanceResidual
 MIN_HIP_HEIGHT_M = 0.5
 MAX_TORSO_PITCH_RAD = 0.8
 MIN_STEP_TIME_S = 0.1  # a touchdown sooner than this after the last one is not a new step
+SENSED_FIELDS = ("qpos", "qvel")  # what the controller reads of the plant (with the contacts)
 
 
 def _learning_api():
@@ -122,7 +132,19 @@ class BipedRobot:
         self._found = True
         self._fall: str | None = None
         self._rec: dict = {}
+        self._prev_fresh = True  # the last step's reading was fresh (not held)
+        self._nan4 = np.full(4, np.nan)
+        self.skipped_samples = 0  # samples not learned because they span a held reading
+        # Sensors: the simulator's data itself, or a fault-injecting guard's held snapshot.
+        self.sensors = None
+        if config.faults.enabled:
+            from resadapt.sim.faults import SensorGuard
+
+            self.sensors = SensorGuard(self.data, SENSED_FIELDS, config.faults, seed)
         self.reset_state(self.gait.q0, self.gait.qd0)
+        self.profiler = None
+        if config.profile:
+            self.enable_profiling()
 
     # -- setup ---------------------------------------------------------------------------------
     def _new_accel(self):
@@ -139,10 +161,55 @@ class BipedRobot:
         d.qpos[C.IZ] += C.FOOT_RADIUS_M - toe_z
         mujoco.mj_forward(self.model, d)
         self.stance = stance
+        if self.sensors is not None:  # the held reading starts from this state
+            snap = self.sensors.snapshot
+            for name in SENSED_FIELDS:
+                getattr(snap, name)[:] = getattr(d, name)
 
     @property
     def rejected_samples(self) -> int:
-        return 0 if self.residual is None else int(self.residual.rejected_samples)
+        """Learning samples refused (non-finite) or skipped because they span a held reading."""
+        if self.residual is None:
+            return 0
+        return int(self.residual.rejected_samples) + self.skipped_samples
+
+    @property
+    def sensor_faults(self) -> int:
+        """Control steps that ran on a held sensor reading (NaN/inf or dropped)."""
+        return 0 if self.sensors is None else self.sensors.n_faults
+
+    # -- profiling -----------------------------------------------------------------------------
+    def enable_profiling(self) -> None:
+        """Time the phases of every later control step (see :mod:`resadapt.sim.profile`)."""
+        from resadapt.sim.profile import StepProfiler
+
+        if self.profiler is not None:
+            return
+        p = self.profiler = StepProfiler()
+        if self.sensors is not None:
+            p.wrap(self.sensors, "read", "estimation")
+        p.wrap(self, "_swing_foot_touching", "outputs")
+        p.wrap(self, "_touchdown", "outputs")
+        p.wrap(self, "_outputs", "outputs")
+        p.wrap(self.nominal, "terms", "nominal_model")
+        if self.residual is not None:
+            p.wrap(self, "_learn", "learner")
+            p.wrap(self.residual, "correct", "learner")
+        p.wrap(self.qp, "build", "qp_build")
+        p.wrap(self.qp, "solve", "qp_solve")  # exclusive of its build
+        p.wrap(self.qp, "fallback", "qp_solve")
+        p.attach(self)
+
+    def timing_breakdown_us(self) -> dict[str, float] | None:
+        """Median [us] per phase of the profiled control steps, or None if not profiled.
+
+        Phases: estimation (sensor guard, only with faults enabled), outputs (touchdown
+        detection, y, dy, J_y and the phase s), nominal_model (a_bar, b_bar), learner (finite
+        difference, label, update and corrected terms), qp_build, qp_solve (the solver, and the
+        fallback law when it fails), other (torque mapping, bookkeeping) and control (the whole
+        step).
+        """
+        return None if self.profiler is None else self.profiler.medians_us()
 
     # -- loop ----------------------------------------------------------------------------------
     def _swing_foot_touching(self) -> bool:
@@ -154,36 +221,65 @@ class BipedRobot:
                 return True
         return False
 
+    def _touchdown(self, q: np.ndarray) -> None:
+        """A step: swap stance, set the next swing (overspeed limiter), re-order the last
+        input, restore the residual's window."""
+        d = self.data
+        self.stance = 1 - self.stance
+        self.n_impacts += 1
+        self._skip = self.config.impact_skip_steps
+        self._alpha = self.speed.touchdown(d.time, float(q[C.IX]))
+        # the motors keep their torques; in the new stance order the halves swap
+        up = self.qp.u_prev
+        up[:] = (up[2], up[3], up[0], up[1])
+        self._last_impact_s = d.time
+        if self.residual is not None:
+            self.residual.touchdown(self.stance)
+
+    def _outputs(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """y, dy, J_y, Jdot_y qd and the phase s of the virtual constraints at (q, qd)."""
+        g = self.gait
+        self._s, _ = output_kernel(q, qd, self.stance, self._alpha, g.theta_start, g.theta_end,
+                                   self._y, self._dy, self._jac_y, self._jy_dqd, self._work)
+
+    def _learn(self, impact: bool, fresh: bool) -> None:
+        """Learn the sample of the last period (label from the difference of dy across it).
+
+        ``fresh`` False: this step's reading is held. Its dy is not differenced, and the
+        samples whose difference spans it (this one and the next) are skipped, counted in
+        ``skipped_samples`` unless the impact hold-off skips them anyway.
+        """
+        if impact:
+            self._accel = self._new_accel()
+        ydd = self._accel.update(self._dy if fresh else self._nan4)
+        spans_held = not (fresh and self._prev_fresh)
+        self._prev_fresh = fresh
+        if self._skip > 0:
+            self._skip -= 1
+        elif spans_held:
+            if self._have_prev:
+                self.skipped_samples += 1
+        elif ydd is not None and self._have_prev:
+            self.residual.learn(self.stance, self._prev_u, ydd, self._prev_a, self._prev_b)
+
     def control(self) -> None:
         d = self.data
-        q, qd = d.qpos, d.qvel
-        impact = False
-        since = d.time - self._last_impact_s
-        if (self._s >= self.config.impact_min_phase and since >= MIN_STEP_TIME_S
-                and self._swing_foot_touching()):
-            self.stance = 1 - self.stance
-            self.n_impacts += 1
-            self._skip = self.config.impact_skip_steps
-            self._alpha = self.speed.touchdown(d.time, float(q[C.IX]))
-            # the motors keep their torques; in the new stance order the halves swap
-            up = self.qp.u_prev
-            up[:] = (up[2], up[3], up[0], up[1])
-            self._last_impact_s = d.time
-            impact = True
-            if self.residual is not None:
-                self.residual.touchdown(self.stance)
-        g = self.gait
-        s, _ = output_kernel(q, qd, self.stance, self._alpha, g.theta_start, g.theta_end,
-                             self._y, self._dy, self._jac_y, self._jy_dqd, self._work)
-        self._s = s
+        if self.sensors is None:
+            fresh = True
+            q, qd = d.qpos, d.qvel
+        else:
+            fresh = self.sensors.read(d)
+            snap = self.sensors.snapshot
+            q, qd = snap.qpos, snap.qvel
+        # a touchdown: the swing foot on the ground late enough in the step (not on a held step)
+        impact = (fresh and self._s >= self.config.impact_min_phase
+                  and d.time - self._last_impact_s >= MIN_STEP_TIME_S
+                  and self._swing_foot_touching())
+        if impact:
+            self._touchdown(q)
+        self._outputs(q, qd)
         if self.residual is not None:
-            if impact:
-                self._accel = self._new_accel()
-            ydd = self._accel.update(self._dy)
-            if self._skip > 0:
-                self._skip -= 1
-            elif ydd is not None and self._have_prev:
-                self.residual.learn(self.stance, self._prev_u, ydd, self._prev_a, self._prev_b)
+            self._learn(impact, fresh)
         a_bar, b_bar = self.nominal.terms(q, qd, self.stance, self._jac_y, self._jy_dqd)
         if self.residual is not None:
             a, b = self.residual.correct(a_bar, b_bar)

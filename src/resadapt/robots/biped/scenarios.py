@@ -1,4 +1,8 @@
-"""RABBIT's config (frozen dataclasses, dotted ``--set`` keys) and named scenarios (SPEC 3.2)."""
+"""RABBIT's config (frozen dataclasses, dotted ``--set`` keys) and named scenarios (SPEC 3.2).
+
+Every leaf is a ``--set`` key, e.g. ``mass_scale=2``, ``clf.eps=0.02``, ``learner.window=10``,
+``faults.dropout_rate=0.01``, ``faults.sensor_nan_rate=0.01``, ``profile=true``.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ from typing import Literal
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
 from resadapt.robots.spec import Scenario
+from resadapt.sim.faults import FaultConfig
 
 
 def _positive(value: float, key: str) -> None:
@@ -148,6 +153,11 @@ class BipedConfig:
     clf: ClfConfig = field(default_factory=ClfConfig)
     speed: SpeedConfig = field(default_factory=SpeedConfig)
     learner: LearnerConfig = field(default_factory=_biped_learner)
+    faults: FaultConfig = field(default_factory=FaultConfig)
+    profile: bool = field(
+        default=False,
+        metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
+    )
 
     validate_input_scale = validate_friction = staticmethod(_positive)
 
