@@ -193,6 +193,23 @@ def plot_comparison(out_dir: Path, runs: Sequence[tuple[str, dict, dict]],
     return _save(fig, out_dir, stem)
 
 
+def _metric_grid(plt, n: int, panel_width_in: float, panel_height_in: float):
+    """(fig, axes) for ``n`` metric panels, two per row (one if n == 1); axes is 2-D."""
+    ncols = 2 if n > 1 else 1
+    nrows = math.ceil(n / ncols)
+    return plt.subplots(nrows, ncols, figsize=(panel_width_in * ncols, panel_height_in * nrows),
+                        squeeze=False)
+
+
+def _finish_grid(fig, axes, n: int, title: str, out_dir: Path, stem: str) -> Path:
+    """Hide the panels past the first ``n``, title the figure, save it (see ``_save``)."""
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_dir, stem)
+
+
 @dataclass(frozen=True)
 class Curve:
     """One line of a sweep plot: x values and per-x mean, min and max over seeds."""
@@ -213,9 +230,7 @@ def plot_sweep_curves(out_dir: Path, key: str, metrics: Sequence[str],
     if not metrics:
         return None
     plt = _pyplot()
-    ncols = 2 if len(metrics) > 1 else 1
-    nrows = math.ceil(len(metrics) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.2 * nrows), squeeze=False)
+    fig, axes = _metric_grid(plt, len(metrics), 5.2, 3.2)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, metric in zip(axes.flat, metrics, strict=False):
         for k, curve in enumerate(curves_by_metric[metric]):
@@ -230,11 +245,7 @@ def plot_sweep_curves(out_dir: Path, key: str, metrics: Sequence[str],
         ax.set_ylabel(f"{metric} [{UNITS.get(metric, '-')}]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    for ax in list(axes.flat)[len(metrics):]:
-        ax.set_visible(False)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    return _save(fig, out_dir, stem)
+    return _finish_grid(fig, axes, len(metrics), title, out_dir, stem)
 
 
 def plot_sweep_bars(out_dir: Path, groups: Sequence[str], series_labels: Sequence[str],
@@ -246,11 +257,8 @@ def plot_sweep_bars(out_dir: Path, groups: Sequence[str], series_labels: Sequenc
     if not metrics or not groups:
         return None
     plt = _pyplot()
-    ncols = 2 if len(metrics) > 1 else 1
-    nrows = math.ceil(len(metrics) / ncols)
     width_in = max(5.2, 0.9 * len(groups) * max(1, len(series_labels)) / 2 + 2)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(width_in * ncols, 3.3 * nrows),
-                             squeeze=False)
+    fig, axes = _metric_grid(plt, len(metrics), width_in, 3.3)
     x = np.arange(len(groups))
     bar_w = 0.8 / max(1, len(series_labels))
     for ax, metric in zip(axes.flat, metrics, strict=False):
@@ -265,8 +273,4 @@ def plot_sweep_bars(out_dir: Path, groups: Sequence[str], series_labels: Sequenc
         ax.set_ylabel(f"{metric} [{UNITS.get(metric, '-')}]")
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=7)
-    for ax in list(axes.flat)[len(metrics):]:
-        ax.set_visible(False)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    return _save(fig, out_dir, stem)
+    return _finish_grid(fig, axes, len(metrics), title, out_dir, stem)

@@ -85,12 +85,19 @@ def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
         "timing": {
             "wall_s": round(loop.wall_s, 4),
             "realtime_factor": round(loop.realtime_factor, 3),
-            "control_step_us_median": round(float(np.median(steps_us)), 2) if steps_us.size else None,
-            "control_step_us_p99": round(float(np.percentile(steps_us, 99)), 2) if steps_us.size else None,
+            "control_step_us_median": (round(float(np.median(steps_us)), 2)
+                                       if steps_us.size else None),
+            "control_step_us_p99": (round(float(np.percentile(steps_us, 99)), 2)
+                                    if steps_us.size else None),
         },
         "qp_failures": int(robot.qp_failures),
         "rejected_samples": int(robot.rejected_samples),
+        "sensor_faults": int(getattr(robot, "sensor_faults", 0)),
     }
+    breakdown = getattr(robot, "timing_breakdown_us", None)
+    breakdown = breakdown() if callable(breakdown) else None
+    if breakdown:  # only for robots run with ``profile=true``
+        summary["timing"]["breakdown_us"] = breakdown
     return RunOutcome(summary, loop.series, config, robot, loop)
 
 

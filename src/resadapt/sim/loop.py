@@ -38,21 +38,27 @@ class Robot(Protocol):
 
 
 class Recorder:
-    """Preallocated time series: ``append`` a dict of equal-shaped entries each step."""
+    """Preallocated time series: ``append`` a dict of equal-shaped entries each step.
+
+    The channels are those of the first record; later records must carry the same keys.
+    """
 
     def __init__(self, capacity: int):
         self.capacity = capacity
         self.n = 0
         self._data: dict[str, np.ndarray] = {}
+        self._columns: list[tuple[str, np.ndarray]] = []
 
     def append(self, record: dict[str, np.ndarray | float]) -> None:
-        if self.n == 0:
+        n = self.n
+        if n == 0:
             for key, value in record.items():
                 arr = np.asarray(value, dtype=float)
                 self._data[key] = np.full((self.capacity, *arr.shape), np.nan)
-        for key, value in record.items():
-            self._data[key][self.n] = value
-        self.n += 1
+            self._columns = list(self._data.items())
+        for key, column in self._columns:
+            column[n] = record[key]
+        self.n = n + 1
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: v[: self.n].copy() for k, v in self._data.items()}

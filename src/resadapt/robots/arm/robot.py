@@ -1,4 +1,10 @@
-"""The arm as a :class:`resadapt.sim.loop.Robot`: plant, sensing, controller, learning."""
+"""The arm as a :class:`resadapt.sim.loop.Robot`: plant, sensing, controller, learning.
+
+Sensor faults (``faults.*``) go through a :class:`~resadapt.sim.faults.SensorGuard`: a NaN/inf
+or dropped reading is replaced by the last good one (``sensor_faults``) and the labels that
+would difference across it are skipped (``rejected_samples``). ``profile=true`` times the
+step's phases (:meth:`ArmRobot.timing_breakdown_us`).
+"""
 
 from __future__ import annotations
 
@@ -26,9 +32,15 @@ class ArmRobot:
         self.nominal = MujocoJointSpaceModel(build_model(0.0, 1.0))
         self.residual = None
         if controller == "residual":
-            self.residual = ResidualModel(2, 2, make_learner(config.learner, 2, 2))
+            learner = make_learner(config.learner, 2, 2)
+            if config.label_clip > 0:
+                from resadapt.learning.robust import ClippedLabels
+
+                learner = ClippedLabels(learner, clip=config.label_clip)
+            self.residual = ResidualModel(2, 2, learner)
         self.controller = ComputedTorqueController(
-            self.nominal, config.kp, config.kd, config.torque_limit, self.residual
+            self.nominal, config.kp, config.kd, config.torque_limit, self.residual,
+            config.min_gain_ratio,
         )
         self.rng = np.random.default_rng(seed)
         self._substeps = max(1, round(CONTROL_PERIOD_S / PHYSICS_TIMESTEP_S))
@@ -42,11 +54,60 @@ class ArmRobot:
         mujoco.mj_forward(self.model, self.data)
         self.qp_failures = 0
         self._prev = None  # (u, qd, a_bar, b_bar) of the last step, for its label
+        self._prev_fresh = True  # was the last step's reading fresh (not held)?
+        self.skipped_samples = 0
         self._rec: dict = {}
+        self.sensors = None
+        if config.faults.enabled:
+            from resadapt.sim.faults import SensorGuard
+
+            self.sensors = SensorGuard(self.data, ("qpos", "qvel"), config.faults, seed)
+        self.profiler = None
+        if config.profile:
+            self.enable_profiling()
 
     @property
     def rejected_samples(self) -> int:
-        return 0 if self.residual is None else self.residual.rejected_samples
+        """Learning samples refused (non-finite) or skipped because they span a held reading."""
+        if self.residual is None:
+            return 0
+        return int(self.residual.rejected_samples) + self.skipped_samples
+
+    @property
+    def sensor_faults(self) -> int:
+        """Control steps that ran on a held sensor reading (NaN/inf or dropped)."""
+        return 0 if self.sensors is None else self.sensors.n_faults
+
+    def enable_profiling(self) -> None:
+        """Time the phases of every later control step (see :mod:`resadapt.sim.profile`)."""
+        from resadapt.sim.profile import StepProfiler
+
+        if self.profiler is not None:
+            return
+        p = self.profiler = StepProfiler()
+        p.wrap(self, "_sense", "estimation")
+        p.wrap(self.nominal, "terms", "nominal_model")
+        if self.residual is not None:
+            p.wrap(self.residual, "learn", "learner")
+            p.wrap(self.residual, "correct", "learner")
+        p.attach(self)
+
+    def timing_breakdown_us(self) -> dict[str, float] | None:
+        """Median [us] per phase of the profiled steps (None if not profiled): estimation,
+        nominal_model, learner, other (reference, PD law and solve for u), control (all)."""
+        return None if self.profiler is None else self.profiler.medians_us()
+
+    def _sense(self):
+        """(q, qd, fresh): joint positions and (noisy) velocities, and whether they are new."""
+        src, fresh = self.data, True
+        if self.sensors is not None:
+            fresh = self.sensors.read(self.data)
+            src = self.sensors.snapshot
+        q = src.qpos.copy()
+        qd = src.qvel.copy()
+        if self.config.sensor_noise > 0:
+            qd = qd + self.rng.normal(0.0, self.config.sensor_noise, 2)
+        return q, qd, fresh
 
     def reference(self, t: float):
         s, c = np.sin(self._w * t), np.cos(self._w * t)
@@ -54,14 +115,15 @@ class ArmRobot:
 
     def control(self) -> None:
         t = self.data.time
-        q = self.data.qpos.copy()
-        qd = self.data.qvel.copy()
-        if self.config.sensor_noise > 0:
-            qd = qd + self.rng.normal(0.0, self.config.sensor_noise, 2)
+        q, qd, fresh = self._sense()
         if self.residual is not None and self._prev is not None:
-            u_prev, qd_prev, a_prev, b_prev = self._prev
-            qdd_measured = (qd - qd_prev) / self.control_period_s
-            self.residual.learn(u_prev, qdd_measured, a_prev, b_prev)
+            if fresh and self._prev_fresh:
+                u_prev, qd_prev, a_prev, b_prev = self._prev
+                qdd_measured = (qd - qd_prev) / self.control_period_s
+                self.residual.learn(u_prev, qdd_measured, a_prev, b_prev)
+            else:  # the difference would span a held reading
+                self.skipped_samples += 1
+        self._prev_fresh = fresh
         q_ref, qd_ref, qdd_ref = self.reference(t)
         u = self.controller.torque(q, qd, q_ref, qd_ref, qdd_ref)
         self.data.ctrl[:] = u
@@ -76,6 +138,8 @@ class ArmRobot:
             "torque": u,
             "residual_weight_norm": float(np.linalg.norm(w)),
             "residual_bias_norm": float(np.linalg.norm(bias)),
+            "model_fallback": float(self.controller.model_fallback),
+            "sensor_fresh": float(fresh),
         }
 
     def record(self) -> dict:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
 from resadapt.robots.spec import Scenario
+from resadapt.sim.faults import FaultConfig
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,27 @@ class ArmConfig:
     kd: float = field(default=20.0, metadata={"help": "PD damping [1/s]"})
     sensor_noise: float = field(default=0.0, metadata={"help": "joint velocity noise std [rad/s]"})
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    min_gain_ratio: float = field(
+        default=0.0,
+        metadata={"help": "gain check: use the nominal gain when sym(a - ratio a_bar) is not "
+                          "positive definite; -inf = off"},
+    )
     learner: LearnerConfig = field(default_factory=LearnerConfig)
+    label_clip: float = field(
+        default=0.0,
+        metadata={"help": "clip learner labels at this many robust sigmas around the "
+                          "prediction (learning.robust.ClippedLabels); 0 = off"},
+    )
+    faults: FaultConfig = field(default_factory=FaultConfig)
+    profile: bool = field(
+        default=False,
+        metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
+    )
+
+    @staticmethod
+    def validate_label_clip(value: float, key: str) -> None:
+        if not (0.0 <= value < math.inf):
+            raise ConfigError(f"bad value {value!r} for {key}; expected a number >= 0 (0 = off)")
 
 
 def default_config() -> ArmConfig:

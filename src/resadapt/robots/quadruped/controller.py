@@ -97,6 +97,16 @@ def corrected_model(a_bar, b_bar, weight, bias, u_scale, rows, out_a, out_b):
 
 
 @njit(cache=True)
+def scale_sample(u, a, u_scale, out_u, out_a):
+    """The learner's units: ``out_u = u * u_scale``, ``out_a = a / u_scale`` (per column)."""
+    for j in range(6):
+        out_u[j] = u[j] * u_scale[j]
+    for i in range(6):
+        for j in range(6):
+            out_a[i, j] = a[i, j] / u_scale[j]
+
+
+@njit(cache=True)
 def gain_is_positive(a, rot, sqrt_mass, sqrt_inertia_body, min_ratio, work):
     """Is the symmetric part of ``S a S`` minus ``min_ratio I`` positive definite?
 
@@ -208,6 +218,9 @@ class TrotController:
         self._prev_a = np.zeros((6, 6))
         self._prev_b = np.zeros(6)
         self._have_prev = False
+        self._prev_ok = True  # the last step's sensor reading was fresh (not held)
+        self._nan6 = np.full(6, np.nan)
+        self.skipped_samples = 0  # samples not learned because they span a held reading
         self._chol = np.zeros((6, 6))
         views = getattr(getattr(residual, "learner", None), "parameter_views", None)
         self._param_views = views() if callable(views) else None
@@ -219,14 +232,24 @@ class TrotController:
     def reset_swing_starts(self, state: BaseState) -> None:
         self.start_h[:] = state.foot_body @ state.heading_from_body.T
 
-    def _learn(self, state: BaseState) -> None:
-        """Learn the sample of the last step (see the module docstring for the timing)."""
-        self.velocity6[:3] = state.v_world
-        self.velocity6[3:] = state.omega_world
-        acc = self.accel.update(self.velocity6)
-        if acc is None or not self._have_prev:
+    def _learn(self, state: BaseState, sample_ok: bool = True) -> None:
+        """Learn the sample of the last step (see the module docstring for the timing).
+
+        ``sample_ok`` False: this step's reading was held (sensor fault). The velocity is not
+        differenced, and the samples whose acceleration spans the held reading (this one and
+        the next) are skipped, counted in ``skipped_samples``; the label averages (Kalman
+        estimator) still advance so they stay aligned with the velocity average.
+        """
+        if sample_ok:
+            self.velocity6[:3] = state.v_world
+            self.velocity6[3:] = state.omega_world
+            acc = self.accel.update(self.velocity6)
+        else:
+            acc = self.accel.update(self._nan6)  # refused: the next difference spans the gap
+        fresh = sample_ok and self._prev_ok
+        self._prev_ok = sample_ok
+        if not self._have_prev:
             return
-        self.last_accel[:] = acc
         r = self.learn_rows
         u, b_eff = self._prev_u, self._prev_b
         if self._avg_u is not None:
@@ -235,8 +258,13 @@ class TrotController:
             pred_avg = self._avg_pred.push(pred)
             np.subtract(pred_avg, self._prev_a @ u, out=self._b_eff)
             b_eff = self._b_eff
-        np.multiply(u, self.u_scale, out=self._u_scaled)
-        np.divide(self._prev_a, self.u_scale, out=self._a_scaled)
+        if not fresh:
+            self.skipped_samples += 1
+            return
+        if acc is None:
+            return
+        self.last_accel[:] = acc
+        scale_sample(u, self._prev_a, self.u_scale, self._u_scaled, self._a_scaled)
         self.residual.learn(self._u_scaled, acc[:r], self._a_scaled[:r], b_eff[:r])
 
     def _residual_params(self):
@@ -265,18 +293,44 @@ class TrotController:
             self.b[:r] += (self.a[:r] - self.a_bar[:r]) @ self._prev_u
             self.a[:] = self.a_bar
 
-    def compute(self, t: float, state: BaseState) -> np.ndarray:
-        """Torques (12,) [N m], before the actuator limit."""
+    def _schedule(self, t: float, state: BaseState) -> None:
+        """Gait phase at ``t``; latch the lift-off foot positions of legs starting a swing."""
         gait = self.gait
         gait.update(t)
-        contact = gait.in_stance
         if gait.lift_off.any():
             lifted = state.foot_body @ state.heading_from_body.T
             self.start_h[gait.lift_off] = lifted[gait.lift_off]
+
+    def _nominal(self, state: BaseState) -> None:
+        """Nominal single-rigid-body terms ``a_bar``, ``b_bar`` at the trunk's orientation."""
         nominal_model(state.rot, self.inv_mass, self.inv_inertia_body, GRAVITY, self.a_bar,
                       self.b_bar)
+
+    def _legs(self, state: BaseState, contact: np.ndarray, forces: np.ndarray) -> None:
+        """Swing-leg PD to the Raibert targets, stance torques ``J' R' (-f)``."""
+        gait = self.gait
+        np.logical_not(contact, out=self.swing)
+        hfb = state.heading_from_body
+        self.v_h[0] = hfb[0] @ (state.rot.T @ state.v_world)
+        self.v_h[1] = hfb[1] @ (state.rot.T @ state.v_world)
+        swing_torques(self.swing, gait.phase, self.start_h, self.v_h, state.omega_world[2],
+                      self.v_cmd_h, self.wz_cmd, gait.stance_duration_s,
+                      self.config.gait.raibert_gain, self.target_z, self.config.gait.swing_height,
+                      hfb.T, state.q, state.qd, self.swing_kp, self.swing_kd, NEUTRAL_FEET_BODY,
+                      self.tau, self.q_des)
+        stance_torques(contact, state.jac, state.rot, forces, self.tau)
+
+    def compute(self, t: float, state: BaseState, sample_ok: bool = True) -> np.ndarray:
+        """Torques (12,) [N m], before the actuator limit.
+
+        ``sample_ok`` False says ``state`` comes from a held sensor reading (a fault): the
+        controller acts on it but does not learn from it (see :meth:`_learn`).
+        """
+        self._schedule(t, state)
+        contact = self.gait.in_stance
+        self._nominal(state)
         if self.residual is not None:
-            self._learn(state)
+            self._learn(state, sample_ok)
             self._corrected_model(state)
             a, b = self.a, self.b
         else:
@@ -290,17 +344,7 @@ class TrotController:
             self.qp_failures += 1
         forces = self.qp.forces
         self.wrench[:] = self.qp.G @ forces
-        # Swing legs.
-        np.logical_not(contact, out=self.swing)
-        hfb = state.heading_from_body
-        self.v_h[0] = hfb[0] @ (state.rot.T @ state.v_world)
-        self.v_h[1] = hfb[1] @ (state.rot.T @ state.v_world)
-        swing_torques(self.swing, gait.phase, self.start_h, self.v_h, state.omega_world[2],
-                      self.v_cmd_h, self.wz_cmd, gait.stance_duration_s,
-                      self.config.gait.raibert_gain, self.target_z, self.config.gait.swing_height,
-                      hfb.T, state.q, state.qd, self.swing_kp, self.swing_kd, NEUTRAL_FEET_BODY,
-                      self.tau, self.q_des)
-        stance_torques(contact, state.jac, state.rot, forces, self.tau)
+        self._legs(state, contact, forces)
         # This step's sample, learned at the next step once its acceleration is measured.
         if self.residual is not None:
             self._prev_u[:] = self.wrench

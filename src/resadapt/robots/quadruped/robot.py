@@ -1,4 +1,11 @@
-"""The A1 as a :class:`resadapt.sim.loop.Robot`: plant, payload, sensing, trot controller."""
+"""The A1 as a :class:`resadapt.sim.loop.Robot`: plant, payload, sensing, trot controller.
+
+Sensor faults (``faults.*``): the estimator reads a :class:`~resadapt.sim.faults.SensorGuard`
+snapshot instead of the simulator's data; a NaN/inf or dropped reading is replaced by the last
+good one (counted in ``sensor_faults``) and the learning samples that span it are skipped
+(counted in ``rejected_samples``). ``profile=true`` times the control step's phases
+(:meth:`QuadrupedRobot.timing_breakdown_us`).
+"""
 
 from __future__ import annotations
 
@@ -62,22 +69,40 @@ class QuadrupedRobot:
             from resadapt.learning import FiniteDifferenceAccel, ResidualModel, make_learner
 
             rows = 3 if config.learn == "linear" else 6
-            residual = ResidualModel(6, rows, make_learner(config.learner, 6, rows))
+            learner = make_learner(config.learner, 6, rows)
+            if config.label_clip > 0:
+                from resadapt.learning.robust import ClippedLabels
+
+                learner = ClippedLabels(learner, clip=config.label_clip)
+            residual = ResidualModel(6, rows, learner)
             accel = FiniteDifferenceAccel(6, CONTROL_PERIOD_S)
         self.residual = residual
         label_window = config.estimator_window if config.estimator == "kalman" else 1
         self.controller = TrotController(config, CONTROL_PERIOD_S, residual, accel, rows,
                                          label_window)
+        # Sensors: the simulator's data itself, or a fault-injecting guard's held snapshot.
+        self.sensors = None
+        sensed = self.data
+        if config.faults.enabled:
+            from resadapt.sim.faults import SensorGuard
+
+            self.sensors = SensorGuard(self.data, ("qpos", "qvel", "sensordata"), config.faults,
+                                       seed)
+            sensed = self.sensors.snapshot
         if config.estimator == "kalman":
-            self.estimator = KalmanEstimator(m, self.data, CONTROL_PERIOD_S, self.rng,
+            self.estimator = KalmanEstimator(m, sensed, CONTROL_PERIOD_S, self.rng,
                                              config.sensor_noise, config.estimator_window)
         else:
-            self.estimator = GroundTruthEstimator(m, self.data)
+            self.estimator = GroundTruthEstimator(m, sensed)
         state = self.estimator.update(self.controller.gait.in_stance)
         self.controller.reset_swing_starts(state)
         self.tau_cmd = np.zeros(12)
         self.tau = np.zeros(12)
         self._rec = self._empty_record()
+        self._state = state
+        self.profiler = None
+        if config.profile:
+            self.enable_profiling()
 
     # -- setup ---------------------------------------------------------------------------
     def _init_pose(self) -> None:
@@ -99,17 +124,59 @@ class QuadrupedRobot:
 
     @property
     def rejected_samples(self) -> int:
-        return 0 if self.residual is None else int(self.residual.rejected_samples)
+        """Learning samples refused (non-finite) or skipped because they span a held reading."""
+        if self.residual is None:
+            return 0
+        return int(self.residual.rejected_samples) + int(self.controller.skipped_samples)
+
+    @property
+    def sensor_faults(self) -> int:
+        """Control steps that ran on a held sensor reading (NaN/inf or dropped)."""
+        return 0 if self.sensors is None else self.sensors.n_faults
+
+    # -- profiling -------------------------------------------------------------------------
+    def enable_profiling(self) -> None:
+        """Time the phases of every later control step (see :mod:`resadapt.sim.profile`)."""
+        from resadapt.sim.profile import StepProfiler
+
+        if self.profiler is not None:
+            return
+        p = self.profiler = StepProfiler()
+        ctrl = self.controller
+        if self.sensors is not None:
+            p.wrap(self.sensors, "read", "estimation")
+        p.wrap(self.estimator, "update", "estimation")
+        p.wrap(ctrl, "_schedule", "gait")
+        p.wrap(ctrl, "_nominal", "nominal_model")
+        if self.residual is not None:
+            p.wrap(ctrl, "_learn", "learner")
+            p.wrap(ctrl, "_corrected_model", "learner")
+        p.wrap(ctrl.qp, "build", "qp_build")
+        p.wrap(ctrl.qp, "solve", "qp_solve")  # exclusive of its build
+        p.wrap(ctrl, "_legs", "legs")
+        p.attach(self)
+
+    def timing_breakdown_us(self) -> dict[str, float] | None:
+        """Median [us] per phase of the profiled control steps, or None if not profiled.
+
+        Phases: estimation (sensor guard and estimator), gait, nominal_model, learner (label,
+        update and corrected model), qp_build, qp_solve, legs (swing PD and stance torques),
+        other (desired accelerations, bookkeeping) and control (the whole step).
+        """
+        return None if self.profiler is None else self.profiler.medians_us()
 
     # -- loop ----------------------------------------------------------------------------
     def control(self) -> None:
         ctrl = self.controller
+        fresh = True if self.sensors is None else self.sensors.read(self.data)
         state = self.estimator.update(ctrl.gait.in_stance)
-        tau = ctrl.compute(self.data.time, state)
+        self._state = state
+        tau = ctrl.compute(self.data.time, state, fresh)
         self.tau_cmd[:] = tau
-        np.clip(tau, -self.torque_limit, self.torque_limit, out=self.tau)
+        # the actuator limit (np.clip's Python wrapper costs 2x two ufunc calls)
+        np.minimum(np.maximum(tau, -self.torque_limit, out=self.tau), self.torque_limit,
+                   out=self.tau)
         self.data.ctrl[:] = self.tau
-        self._fill_record(state)
 
     def advance(self) -> None:
         mass = payload_mass_at(self.config, self.data.time)
@@ -179,13 +246,15 @@ class QuadrupedRobot:
         rec["accel_measured"] = ctrl.last_accel
         rec["qp_found"] = 1.0 if ctrl.qp.last_found else 0.0
         if self.residual is not None:
-            w, b = self.residual.weight, self.residual.bias
+            w, b = ctrl._residual_params()  # views: no copies on the hot path
             rec["residual_weight_norm"] = float(np.sqrt((w * w).sum()))
             rec["residual_bias_norm"] = float(np.sqrt((b * b).sum()))
             rec["residual_bias"][: b.shape[0]] = b
             rec["model_fallback"] = 1.0 if ctrl.model_fallback else 0.0
 
     def record(self) -> dict:
+        """This step's channels, filled here (after ``control``, outside its timed call)."""
+        self._fill_record(self._state)
         return self._rec
 
     def metrics(self, series: dict[str, np.ndarray]) -> dict[str, float]:

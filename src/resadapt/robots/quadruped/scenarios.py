@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from resadapt.robots.spec import Scenario
 
+PAYLOAD_STEP_SCHEDULE = "0:3,8:5"  # empty for 3 s, then 8 kg (held after the schedule)
 HARDWARE_SCHEDULE = "0.9:5,5.4:10,7.7:10,10:5,0.9:5"  # paper Table I [kg:s]
 _HARDWARE = {
     "payload.schedule": HARDWARE_SCHEDULE,
@@ -29,6 +30,9 @@ SCENARIOS = {
                  {"payload.mass": "12"}),
         Scenario("payload-15kg", "15 kg fixed from the start (paper: method falls)",
                  {"payload.mass": "15"}),
+        Scenario("payload-step",
+                 "8 kg dropped onto the trot at t = 3 s (a sudden dynamics jump)",
+                 {"payload.schedule": PAYLOAD_STEP_SCHEDULE}, duration_s=8.0),
         Scenario("payload-ramp",
                  "payload grows +5 kg/s from empty, unlimited torque (paper Fig. 4)",
                  {"payload.rate": "5", "torque_limit": "inf"}),

@@ -27,8 +27,10 @@ A failed solve returns ``found=False`` and the nominal weight split over the sta
 
 from __future__ import annotations
 
+import math
 import time
 
+import daqp
 import numpy as np
 from numba import njit
 
@@ -144,8 +146,6 @@ class StanceForceQP:
 
     def __init__(self, q_weight, r_weight: float, mu: float, fz_min: float, fz_max: float,
                  fallback_weight_n: float, torque_limit: float = np.inf):
-        import daqp  # noqa: F401  (fail early with a clear ImportError)
-
         self.q_weight = np.ascontiguousarray(q_weight, dtype=float)
         self.r_weight = float(r_weight)
         self.mu = float(mu)
@@ -193,17 +193,17 @@ class StanceForceQP:
 
     def solve(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QPResult:
         """Build and solve; on failure ``forces`` holds the fallback (weight over stance feet)."""
-        import daqp
-
         self.build(a, b, r_world, contact, pdd_des, jac, rot)
-        t0 = time.perf_counter()
+        clock = time.perf_counter
+        t0 = clock()
         try:
             x, _fval, exitflag, _info = daqp.solve(self.H, self.g, self.A, self.bu, self.bl,
                                                    self.sense)
-            found = (exitflag == 1 or exitflag == 2) and bool(np.isfinite(x).all())
+            # x @ x is finite iff every entry is (entries above ~1e154 are refused alike)
+            found = (exitflag == 1 or exitflag == 2) and math.isfinite(x @ x)
         except Exception:  # noqa: BLE001  (runtime failure is data, never raise in the loop)
             x, found, exitflag = None, False, -99
-        dt = time.perf_counter() - t0
+        dt = clock() - t0
         if found:
             self.forces[:] = x
         else:

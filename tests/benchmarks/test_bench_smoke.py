@@ -1,0 +1,71 @@
+"""``resadapt bench --json --quick`` runs and reports every figure (no timed assertions)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+REQUIRED = [
+    "learner.update_us", "learner.refit_us", "learner.speedup",
+    "learner.update_us_k1000", "learner.refit_us_k1000", "learner.speedup_k1000",
+    "learner.biped_update_us", "learner.biped_speedup",
+    "learner.batched_per_robot_us", "learner.batched_speedup",
+    "biped.control_step_us_median", "biped.control_step_us_p99", "biped.realtime_factor",
+    "quadruped.control_step_us_median", "quadruped.control_step_us_p99",
+    "quadruped.realtime_factor",
+    "biped.breakdown_us.nominal_model", "biped.breakdown_us.learner",
+    "biped.breakdown_us.qp_build", "biped.breakdown_us.qp_solve", "biped.breakdown_us.control",
+    "quadruped.breakdown_us.estimation", "quadruped.breakdown_us.nominal_model",
+    "quadruped.breakdown_us.learner", "quadruped.breakdown_us.qp_build",
+    "quadruped.breakdown_us.qp_solve", "quadruped.breakdown_us.control",
+]
+SOLVERS = ["daqp_direct", "solve_qp_daqp", "quadprog_direct", "solve_qp_quadprog"]
+
+
+def _get(report: dict, dotted: str):
+    node = report
+    for part in dotted.split("."):
+        assert isinstance(node, dict) and part in node, f"missing {dotted}"
+        node = node[part]
+    return node
+
+
+def _positive(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value) and value > 0
+
+
+@pytest.fixture(scope="module")
+def report():
+    proc = subprocess.run([sys.executable, "-m", "resadapt", "bench", "--json", "--quick"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    last = proc.stdout.strip().splitlines()[-1]
+    return json.loads(last)
+
+
+@pytest.mark.parametrize("key", REQUIRED)
+def test_figure_is_a_positive_number(report, key):
+    assert _positive(_get(report, key)), (key, _get(report, key))
+
+
+@pytest.mark.parametrize("family", ["biped_clf_qp", "quadruped_force_qp"])
+def test_qp_solvers_side_by_side_on_recorded_problems(report, family):
+    qp = report["qp"][family]
+    assert qp["n_problems"] >= 50
+    for name in SOLVERS:
+        row = qp["solvers"][name]
+        assert _positive(row["median_us"]) and _positive(row["p99_us"]), (name, row)
+        assert row["failures"] >= 0
+    assert qp["solvers"]["solve_qp_daqp"]["failures"] == 0  # our path solves every one
+
+
+def test_targets_and_machine_are_reported(report):
+    assert report["quick"] is True and report["machine"]["cpus"] >= 1
+    for name, target in report["targets"].items():
+        assert target["met"] in (True, False, None), name
+        assert _positive(target["value"]), name
