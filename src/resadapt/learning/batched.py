@@ -5,15 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from resadapt.errors import ShapeError
-from resadapt.learning._common import (
-    as_array,
-    load_kernels,
-    min_samples_or_default,
-    positive_float,
-    positive_int,
-    read_only,
-)
-from resadapt.learning.window import CHURN_RATIO, PIVOT_RTOL, REBUILD_WINDOWS, SlidingWindowRidge
+from resadapt.learning._common import as_array, load_kernels, positive_int, read_only
+from resadapt.learning._protocol import constructor_repr
+from resadapt.learning.window import CHURN_RATIO, PIVOT_RTOL, SlidingWindowRidge, window_settings
 
 # robots per cache-resident chunk of the compiled kernel (chunks run in parallel threads)
 CHUNK = 128
@@ -61,12 +55,9 @@ class BatchedSlidingWindowRidge:
         self._n = positive_int("n_robots", n_robots)
         self._m = m = positive_int("n_inputs", n_inputs)
         self._d = d = positive_int("n_outputs", n_outputs)
-        self._k = k = positive_int("window", window, minimum=2)
-        self._lam = positive_float("ridge", ridge)
+        self._k, self._lam, self._min_samples, self._every = window_settings(
+            window, ridge, min_samples, rebuild_every)
         self._lb = self._lam if regularize_bias else 0.0
-        self._min_samples = min_samples_or_default(min_samples, k, maximum=k)
-        self._every = (REBUILD_WINDOWS * k if rebuild_every is None
-                       else positive_int("rebuild_every", rebuild_every))
         self.resolved_backend = "numpy" if load_kernels(backend) is None else "numba"
         if self.resolved_backend == "numpy":
             self._singles = [
@@ -197,12 +188,8 @@ class BatchedSlidingWindowRidge:
             a[..., sel] = 0
 
     def __repr__(self) -> str:
-        return (
-            f"BatchedSlidingWindowRidge(n_robots={self.n_robots!r}, n_inputs={self.n_inputs!r}, "
-            f"n_outputs={self.n_outputs!r}, window={self.window!r}, ridge={self.ridge!r}, "
-            f"regularize_bias={self.regularize_bias!r}, min_samples={self.min_samples!r}, "
-            f"backend={self.backend!r})"
-        )
+        return constructor_repr(self, ("n_robots", "n_inputs", "n_outputs", "window", "ridge",
+                                       "regularize_bias", "min_samples", "backend"))
 
 
 def as_array_bool(mask, n: int) -> np.ndarray:

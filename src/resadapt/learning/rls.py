@@ -4,17 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from resadapt.errors import ConfigError, ShapeError
+from resadapt.errors import ConfigError
 from resadapt.learning import _reference
-from resadapt.learning._common import (
-    as_vector,
-    coerce_vector,
-    load_kernels,
-    min_samples_or_default,
-    positive_float,
-    positive_int,
-    read_only,
-)
+from resadapt.learning._common import min_samples_or_default, positive_float, positive_int
 from resadapt.learning._layout import (
     R_CAPPED,
     R_MIN,
@@ -29,12 +21,13 @@ from resadapt.learning._layout import (
     RO_W,
     rls_layout,
 )
+from resadapt.learning._protocol import FlatStateLearner
 
 # Default cap on trace(P), relative to its initial value (m + 1) / ridge; see the class docstring.
 TRACE_CAP_FACTOR = 1e6
 
 
-class RecursiveLeastSquares:
+class RecursiveLeastSquares(FlatStateLearner):
     """Exponentially weighted ridge regression, updated in O((m+1)^2 + (m+1) d) per sample.
 
     With z = [u; 1], theta = [W'; b'] ((m+1) x d) and forgetting factor beta, after t samples
@@ -55,6 +48,10 @@ class RecursiveLeastSquares:
     parameters per output) were accepted. Non-finite samples are refused (``learn_one``
     returns False, ``n_rejected`` counts them), wrong shapes raise ``ShapeError``.
     """
+
+    _N, _REJECTED, _O_W, _O_B = R_N, R_REJECTED, RO_W, RO_B
+    _REPR_ARGS = ("n_inputs", "n_outputs", "forgetting", "ridge", "min_samples", "backend")
+    _TRANSIENT = (*FlatStateLearner._TRANSIENT, "_p")
 
     def __init__(
         self,
@@ -93,60 +90,13 @@ class RecursiveLeastSquares:
         self._bind()
         self.reset()
 
+    def _select_step(self, kernels):
+        return _reference.rls_learn if kernels is None else kernels.rls_learn
+
     def _bind(self) -> None:
-        """Kernel and views of the state (rebuilt after unpickling)."""
-        m, d, f, s = self._m, self._d, self._f, self._s
-        kernels = load_kernels(self.backend)
-        self.resolved_backend = "numpy" if kernels is None else "numba"
-        self._step = _reference.rls_learn if kernels is None else kernels.rls_learn
-        self._w = f[s[RO_W]:s[RO_W] + d * m].reshape(d, m)
-        self._b = f[s[RO_B]:s[RO_B] + d]
-        self._p = f[s[RO_P]:s[RO_P] + (m + 1) ** 2].reshape(m + 1, m + 1)
-        self._views = (read_only(self._w), read_only(self._b))
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        for key in ("_step", "_w", "_b", "_p", "_views"):
-            del state[key]
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._bind()
-
-    def learn_one(self, u, label) -> bool:
-        """Add one sample (u: (m,), label: (d,)). False if refused as non-finite."""
-        try:
-            r = self._step(u, label, self._f, self._s)
-        except TypeError:  # not 1-D float64 arrays: lists, other dtypes, read-only, 2-D
-            r = self._step(coerce_vector(u, "u"), coerce_vector(label, "label"),
-                           self._f, self._s)
-        if r > 0:
-            return True
-        if r == 0:
-            return False
-        raise ShapeError(
-            f"learn_one expects u of shape ({self._m},) and label of shape ({self._d},), "
-            f"got {np.shape(u)} and {np.shape(label)}"
-        )
-
-    def predict_one(self, u) -> np.ndarray:
-        """Residual label predicted for input u: ``weight @ u + bias``, shape (d,)."""
-        return self._w @ as_vector(u, self._m, "u") + self._b
-
-    @property
-    def weight(self) -> np.ndarray:
-        """Residual weight (d x m), a copy; zero until ``ready``."""
-        return self._w.copy()
-
-    @property
-    def bias(self) -> np.ndarray:
-        """Residual bias (d,), a copy; zero until ``ready``."""
-        return self._b.copy()
-
-    def parameter_views(self) -> tuple[np.ndarray, np.ndarray]:
-        """Read-only (weight, bias) views that follow the learner, for copy-free hot paths."""
-        return self._views
+        super()._bind()
+        m = self._m
+        self._p = self._f[self._s[RO_P]:self._s[RO_P] + (m + 1) ** 2].reshape(m + 1, m + 1)
 
     @property
     def n_samples(self) -> int:
@@ -154,29 +104,12 @@ class RecursiveLeastSquares:
         return int(self._s[R_N])
 
     @property
-    def n_rejected(self) -> int:
-        """Samples refused as non-finite."""
-        return int(self._s[R_REJECTED])
-
-    @property
     def n_capped(self) -> int:
         """Steps at which forgetting was paused to bound trace(P)."""
         return int(self._s[R_CAPPED])
-
-    @property
-    def ready(self) -> bool:
-        """True once ``min_samples`` samples were accepted."""
-        return bool(self._s[R_N] >= self._min_samples)
 
     def reset(self) -> None:
         """Back to the prior: theta = 0, P = I / ridge, counters zero."""
         self._f[RF_HEAD_LEN:] = 0.0
         self._s[R_N:RO_P] = 0
         self._p[...] = np.eye(self._m + 1) / self._lam
-
-    def __repr__(self) -> str:
-        return (
-            f"RecursiveLeastSquares(n_inputs={self.n_inputs!r}, n_outputs={self.n_outputs!r}, "
-            f"forgetting={self.forgetting!r}, ridge={self.ridge!r}, "
-            f"min_samples={self.min_samples!r}, backend={self.backend!r})"
-        )

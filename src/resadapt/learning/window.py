@@ -4,17 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from resadapt.errors import ShapeError
 from resadapt.learning import _reference
-from resadapt.learning._common import (
-    as_vector,
-    coerce_vector,
-    load_kernels,
-    min_samples_or_default,
-    positive_float,
-    positive_int,
-    read_only,
-)
+from resadapt.learning._common import min_samples_or_default, positive_float, positive_int
 from resadapt.learning._layout import (
     F_CHURN_RATIO,
     F_HEAD_LEN,
@@ -34,6 +25,7 @@ from resadapt.learning._layout import (
     S_REJECTED,
     window_layout,
 )
+from resadapt.learning._protocol import FlatStateLearner
 
 # Rebuild the statistics from the ring buffer once the mass added and removed since the last
 # rebuild exceeds this many times what is left (cancellation would cost about log10 of it in
@@ -46,7 +38,20 @@ REBUILD_WINDOWS = 16
 PIVOT_RTOL = 1e-14
 
 
-class SlidingWindowRidge:
+def window_settings(window, ridge, min_samples, rebuild_every) -> tuple[int, float, int, int]:
+    """Validated (window k, ridge, min_samples, rebuild period) with their defaults filled in.
+
+    Shared with ``BatchedSlidingWindowRidge``, whose robots must match single learners.
+    """
+    k = positive_int("window", window, minimum=2)
+    lam = positive_float("ridge", ridge)
+    n_min = min_samples_or_default(min_samples, k, maximum=k)
+    every = (REBUILD_WINDOWS * k if rebuild_every is None
+             else positive_int("rebuild_every", rebuild_every))
+    return k, lam, n_min, every
+
+
+class SlidingWindowRidge(FlatStateLearner):
     """Ridge regression on the last ``window`` samples, updated in O((m+1)^2 d) per sample.
 
     After every accepted ``learn_one`` the parameters solve, on the samples s in the window,
@@ -84,6 +89,10 @@ class SlidingWindowRidge:
     size costs a few seconds once per machine.
     """
 
+    _N, _REJECTED, _O_W, _O_B = S_N, S_REJECTED, O_W, O_B
+    _REPR_ARGS = ("n_inputs", "n_outputs", "window", "ridge", "regularize_bias", "min_samples",
+                  "backend")
+
     def __init__(
         self,
         n_inputs: int,
@@ -106,11 +115,8 @@ class SlidingWindowRidge:
 
         m = positive_int("n_inputs", n_inputs)
         d = positive_int("n_outputs", n_outputs)
-        k = positive_int("window", window, minimum=2)
-        lam = positive_float("ridge", ridge)
-        self._min_samples = min_samples_or_default(min_samples, k, maximum=k)
-        every = (REBUILD_WINDOWS * k if rebuild_every is None
-                 else positive_int("rebuild_every", rebuild_every))
+        k, lam, self._min_samples, every = window_settings(window, ridge, min_samples,
+                                                           rebuild_every)
 
         s, size = window_layout(m, d, k)
         s[S_MIN], s[S_REBUILD_EVERY] = self._min_samples, every
@@ -123,59 +129,10 @@ class SlidingWindowRidge:
         self._m, self._d = m, d
         self._bind()
 
-    def _bind(self) -> None:
-        """Kernel and views of the state (rebuilt after unpickling)."""
-        m, d, f, s = self._m, self._d, self._f, self._s
-        kernels = load_kernels(self.backend)
-        self.resolved_backend = "numpy" if kernels is None else "numba"
-        self._step = _reference.window_learn if kernels is None else kernels.window_kernel(m, d)
-        self._w = f[s[O_W]:s[O_W] + d * m].reshape(d, m)
-        self._b = f[s[O_B]:s[O_B] + d]
-        self._views = (read_only(self._w), read_only(self._b))
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        for key in ("_step", "_w", "_b", "_views"):
-            del state[key]
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._bind()
-
-    def learn_one(self, u, label) -> bool:
-        """Add one sample (u: (m,), label: (d,)) and refit. False if refused as non-finite."""
-        try:
-            r = self._step(u, label, self._f, self._s)
-        except TypeError:  # not 1-D float64 arrays: lists, other dtypes, read-only, 2-D
-            r = self._step(coerce_vector(u, "u"), coerce_vector(label, "label"),
-                           self._f, self._s)
-        if r > 0:
-            return True
-        if r == 0:
-            return False
-        raise ShapeError(
-            f"learn_one expects u of shape ({self._m},) and label of shape ({self._d},), "
-            f"got {np.shape(u)} and {np.shape(label)}"
-        )
-
-    def predict_one(self, u) -> np.ndarray:
-        """Residual label predicted for input u: ``weight @ u + bias``, shape (d,)."""
-        return self._w @ as_vector(u, self._m, "u") + self._b
-
-    @property
-    def weight(self) -> np.ndarray:
-        """Residual weight (d x m), a copy; zero until ``ready``."""
-        return self._w.copy()
-
-    @property
-    def bias(self) -> np.ndarray:
-        """Residual bias (d,), a copy; zero until ``ready``."""
-        return self._b.copy()
-
-    def parameter_views(self) -> tuple[np.ndarray, np.ndarray]:
-        """Read-only (weight, bias) views that follow the learner, for copy-free hot paths."""
-        return self._views
+    def _select_step(self, kernels):
+        if kernels is None:
+            return _reference.window_learn
+        return kernels.window_kernel(self._m, self._d)
 
     @property
     def n_samples(self) -> int:
@@ -183,19 +140,9 @@ class SlidingWindowRidge:
         return int(self._s[S_N])
 
     @property
-    def n_rejected(self) -> int:
-        """Samples refused as non-finite since construction or ``reset``."""
-        return int(self._s[S_REJECTED])
-
-    @property
     def n_rebuilds(self) -> int:
         """Exact recomputations of the window statistics so far (diagnostic)."""
         return int(self._s[S_REBUILDS])
-
-    @property
-    def ready(self) -> bool:
-        """True once ``min_samples`` samples were seen; before that the parameters are zero."""
-        return bool(self._s[S_N] >= self._min_samples)
 
     def window_samples(self) -> tuple[np.ndarray, np.ndarray]:
         """Copies of the (u, label) samples in the window, oldest first: (n, m), (n, d)."""
@@ -210,11 +157,3 @@ class SlidingWindowRidge:
         """Forget every sample and counter; parameters back to zero."""
         self._f[F_HEAD_LEN:] = 0.0
         self._s[S_N:O_U] = 0
-
-    def __repr__(self) -> str:
-        return (
-            f"SlidingWindowRidge(n_inputs={self.n_inputs!r}, n_outputs={self.n_outputs!r}, "
-            f"window={self.window!r}, ridge={self.ridge!r}, "
-            f"regularize_bias={self.regularize_bias!r}, min_samples={self.min_samples!r}, "
-            f"backend={self.backend!r})"
-        )

@@ -21,6 +21,11 @@ def _positive(value: float, key: str) -> None:
         raise ConfigError(f"bad value {value!r} for {key}; expected a finite number > 0")
 
 
+def _non_negative(value: float, key: str) -> None:
+    if not (value >= 0.0 and math.isfinite(value)):
+        raise ConfigError(f"bad value {value!r} for {key}; expected a finite number >= 0")
+
+
 @dataclass(frozen=True)
 class MassScaleConfig:
     """Plant mass and inertia multipliers; a body's factor is all x leg group x body."""
@@ -74,13 +79,8 @@ class ClfConfig:
     solver: Literal["daqp", "quadprog"] = field(default="daqp", metadata={"help": "QP solver"})
 
     validate_eps = validate_rate_scale = validate_slack_weight = staticmethod(_positive)
-
-    @staticmethod
-    def validate_torque_weight(value: float, key: str) -> None:
-        if not (value >= 0.0 and math.isfinite(value)):
-            raise ConfigError(f"bad value {value!r} for {key}; expected a finite number >= 0")
-
-    validate_accel_weight = validate_smooth_weight = validate_torque_weight
+    validate_torque_weight = validate_accel_weight = validate_smooth_weight = staticmethod(
+        _non_negative)
 
 
 @dataclass(frozen=True)
@@ -99,11 +99,7 @@ class SpeedConfig:
     )
 
     validate_max_mps = validate_max_offset_rad = staticmethod(_positive)
-
-    @staticmethod
-    def validate_gain(value: float, key: str) -> None:
-        if not (value >= 0.0 and math.isfinite(value)):
-            raise ConfigError(f"bad value {value!r} for {key}; expected a finite number >= 0")
+    validate_gain = staticmethod(_non_negative)
 
 
 def _biped_learner() -> LearnerConfig:
