@@ -137,3 +137,20 @@ def test_every_scenario_resolves():
 def test_bad_keys_raise_project_errors(key, value):
     with pytest.raises((ConfigError, UnknownChoiceError)):
         apply_overrides(SPEC.default_config(), {key: value})
+
+
+def test_payload_at_rated_torque_is_the_payload_when_the_command_first_reaches_33_5():
+    import math
+
+    import numpy as np
+
+    from resadapt.robots.quadruped.robot import _payload_at_rated_torque
+
+    t = np.arange(0.0, 3.0, 0.5)
+    torque = np.zeros((t.size, 12))
+    torque[1, 3] = 40.0  # before the first second: a start-up transient, ignored
+    torque[4, 7] = -33.5
+    series = {"t": t, "torque_cmd": torque, "payload_mass": 5.0 * t}
+    assert _payload_at_rated_torque(series) == 10.0
+    torque[4, 7] = -20.0
+    assert math.isnan(_payload_at_rated_torque(series))

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from .config import QuadrupedConfig
-from .constants import FOOT_RADIUS_M
+from .constants import FOOT_RADIUS_M, TORQUE_LIMIT_NM
 from .controller import TrotController
 from .estimator import GroundTruthEstimator, KalmanEstimator
 from .kinematics import inverse_kinematics
@@ -273,6 +273,7 @@ class QuadrupedRobot:
             "mean_forward_speed": math.nan,
             "model_fallback_fraction": (float(np.mean(series["model_fallback"]))
                                         if self.residual is not None else 0.0),
+            "payload_at_rated_torque_kg": _payload_at_rated_torque(series),
         }
         if late.any():
             out["mean_abs_vx_error"] = float(np.mean(np.abs(series["vx"][late]
@@ -285,7 +286,20 @@ class QuadrupedRobot:
 
 METRIC_NAMES = ("mean_abs_vx_error", "mean_abs_height_error", "peak_torque",
                 "peak_torque_applied", "torque_saturation_fraction", "mean_forward_speed",
-                "model_fallback_fraction")
+                "model_fallback_fraction", "payload_at_rated_torque_kg")
+
+
+def _payload_at_rated_torque(series: dict[str, np.ndarray]) -> float:
+    """Payload [kg] when a commanded torque first reaches the A1's rated 33.5 N m (NaN: never).
+
+    The paper's Fig. 4 figure ("torque limit reached at 25 kg"), meaningful for payload ramps run
+    with ``torque_limit=inf``; after the first second, so start-up transients do not count.
+    """
+    late = series["t"] >= METRICS_AFTER_S
+    hit = late & (np.max(np.abs(series["torque_cmd"]), axis=1) >= TORQUE_LIMIT_NM - TORQUE_TOL_NM)
+    if not hit.any():
+        return math.nan
+    return float(series["payload_mass"][int(np.argmax(hit))])
 
 
 def build(config: QuadrupedConfig, controller: str, seed: int) -> QuadrupedRobot:
