@@ -10,4 +10,5 @@ for controller in ("nominal", "residual"):
     status = f"fell at {s['survived_s']:.2f} s" if s["fell"] else "walked 10 s"
     m = s["metrics"]
     print(f"{controller:>8}: {status}; vx error {m['mean_abs_vx_error']:.3f} m/s, "
-          f"height error {m['mean_abs_height_error']:.4f} m, peak torque {m['peak_torque']:.1f} N m")
+          f"height error {m['mean_abs_height_error']:.4f} m, "
+          f"peak torque {m['peak_torque']:.1f} N m")

@@ -1,7 +1,8 @@
 """Frozen-dataclass configs with dotted-key overrides (STYLE habit 7).
 
-A robot's config is a tree of frozen dataclasses. ``apply_overrides(config, {"payload.mass": "10"})``
-returns a new config with that leaf replaced, the string parsed according to the field's type.
+A robot's config is a tree of frozen dataclasses.
+``apply_overrides(config, {"payload.mass": "10"})`` returns a new config with that leaf
+replaced, the string parsed according to the field's type.
 Unknown keys and unparsable values raise :class:`~resadapt.errors.ConfigError` /
 :class:`~resadapt.errors.UnknownChoiceError` naming the valid choices.
 
@@ -74,14 +75,15 @@ def parse_value(text: str, annotation: Any, key: str) -> Any:
                         inner_args = typing.get_args(inner)
                         if len(fields) != len(inner_args):
                             raise ValueError(part)
-                        pairs.append(
-                            tuple(parse_value(f, a, key) for f, a in zip(fields, inner_args))
-                        )
+                        pairs.append(tuple(
+                            parse_value(f, a, key)
+                            for f, a in zip(fields, inner_args, strict=True)
+                        ))
                     return tuple(pairs)
                 return tuple(parse_value(p, inner, key) for p in parts)
             if len(parts) != len(args):
                 raise ValueError(text)
-            return tuple(parse_value(p, a, key) for p, a in zip(parts, args))
+            return tuple(parse_value(p, a, key) for p, a in zip(parts, args, strict=True))
         if origin is typing.Union or str(origin) == "types.UnionType":
             non_none = [a for a in args if a is not type(None)]
             if text.strip().lower() in {"none", "null", ""} and len(non_none) < len(args):
@@ -105,7 +107,11 @@ def _coerce(value: Any, annotation: Any, key: str) -> Any:
             inner = args[0] if len(args) == 2 and args[1] is Ellipsis else None
             if inner is not None:
                 return tuple(_coerce(v, inner, key) for v in value)
-            return tuple(_coerce(v, a, key) for v, a in zip(value, args))
+            if len(value) != len(args):
+                raise ConfigError(
+                    f"bad value {value!r} for {key}; expected {len(args)} entries"
+                )
+            return tuple(_coerce(v, a, key) for v, a in zip(value, args, strict=True))
     if annotation is float and isinstance(value, (int, float)) and not isinstance(value, bool):
         if math.isnan(value):
             raise ConfigError(f"bad value {value!r} for {key}; expected a number")
