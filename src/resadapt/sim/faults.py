@@ -110,3 +110,23 @@ class SensorGuard:
         self.n_faults += 1
         self.last_ok = False
         return False
+
+
+class SampleAccounting:
+    """The counters a robot reports in its summary; mixed into each robot class.
+
+    Expects ``residual`` (a ResidualModel or None), ``sensors`` (a :class:`SensorGuard` or None)
+    and ``skipped_samples`` (learning samples left out because they span a held reading).
+    """
+
+    @property
+    def rejected_samples(self) -> int:
+        """Learning samples refused (non-finite) or skipped because they span a held reading."""
+        if self.residual is None:
+            return 0
+        return int(self.residual.rejected_samples) + int(self.skipped_samples)
+
+    @property
+    def sensor_faults(self) -> int:
+        """Control steps that ran on a held sensor reading (NaN/inf or dropped)."""
+        return 0 if self.sensors is None else self.sensors.n_faults

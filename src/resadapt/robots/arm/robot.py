@@ -19,9 +19,10 @@ from resadapt.robots.arm.constants import CONTROL_PERIOD_S, PHYSICS_TIMESTEP_S
 from resadapt.robots.arm.controller import ComputedTorqueController
 from resadapt.robots.arm.model import build_model
 from resadapt.robots.arm.scenarios import ArmConfig
+from resadapt.sim.faults import SampleAccounting
 
 
-class ArmRobot:
+class ArmRobot(SampleAccounting):
     control_period_s = CONTROL_PERIOD_S
     camera_body = "link1"
 
@@ -65,18 +66,6 @@ class ArmRobot:
         self.profiler = None
         if config.profile:
             self.enable_profiling()
-
-    @property
-    def rejected_samples(self) -> int:
-        """Learning samples refused (non-finite) or skipped because they span a held reading."""
-        if self.residual is None:
-            return 0
-        return int(self.residual.rejected_samples) + self.skipped_samples
-
-    @property
-    def sensor_faults(self) -> int:
-        """Control steps that ran on a held sensor reading (NaN/inf or dropped)."""
-        return 0 if self.sensors is None else self.sensors.n_faults
 
     def enable_profiling(self) -> None:
         """Time the phases of every later control step (see :mod:`resadapt.sim.profile`)."""

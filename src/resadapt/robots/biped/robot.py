@@ -46,6 +46,7 @@ from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.robots.biped.speed import OverspeedLimiter
 from resadapt.robots.biped.stance_residual import StanceResidual
+from resadapt.sim.faults import SampleAccounting
 
 MIN_HIP_HEIGHT_M = 0.5
 MAX_TORSO_PITCH_RAD = 0.8
@@ -67,7 +68,7 @@ def _lowpass_alpha(cutoff_hz: float) -> float:
     return dt / (dt + 1.0 / (2.0 * math.pi * cutoff_hz))
 
 
-class BipedRobot:
+class BipedRobot(SampleAccounting):
     control_period_s = C.CONTROL_PERIOD_S
     camera_body = "torso"
 
@@ -165,18 +166,6 @@ class BipedRobot:
             snap = self.sensors.snapshot
             for name in SENSED_FIELDS:
                 getattr(snap, name)[:] = getattr(d, name)
-
-    @property
-    def rejected_samples(self) -> int:
-        """Learning samples refused (non-finite) or skipped because they span a held reading."""
-        if self.residual is None:
-            return 0
-        return int(self.residual.rejected_samples) + self.skipped_samples
-
-    @property
-    def sensor_faults(self) -> int:
-        """Control steps that ran on a held sensor reading (NaN/inf or dropped)."""
-        return 0 if self.sensors is None else self.sensors.n_faults
 
     # -- profiling -----------------------------------------------------------------------------
     def enable_profiling(self) -> None:

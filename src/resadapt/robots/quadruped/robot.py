@@ -14,6 +14,8 @@ import math
 import mujoco
 import numpy as np
 
+from resadapt.sim.faults import SampleAccounting
+
 from .config import QuadrupedConfig
 from .constants import FOOT_RADIUS_M, TORQUE_LIMIT_NM
 from .controller import TrotController
@@ -42,7 +44,7 @@ def payload_mass_at(config: QuadrupedConfig, t_s: float) -> float:
     return max(0.0, p.mass + p.rate * t_s)
 
 
-class QuadrupedRobot:
+class QuadrupedRobot(SampleAccounting):
     control_period_s = CONTROL_PERIOD_S
     camera_body = "trunk"
 
@@ -123,16 +125,9 @@ class QuadrupedRobot:
         return self.controller.qp_failures
 
     @property
-    def rejected_samples(self) -> int:
-        """Learning samples refused (non-finite) or skipped because they span a held reading."""
-        if self.residual is None:
-            return 0
-        return int(self.residual.rejected_samples) + int(self.controller.skipped_samples)
-
-    @property
-    def sensor_faults(self) -> int:
-        """Control steps that ran on a held sensor reading (NaN/inf or dropped)."""
-        return 0 if self.sensors is None else self.sensors.n_faults
+    def skipped_samples(self) -> int:
+        """Learning samples the controller left out because they span a held reading."""
+        return int(self.controller.skipped_samples)
 
     # -- profiling -------------------------------------------------------------------------
     def enable_profiling(self) -> None:
