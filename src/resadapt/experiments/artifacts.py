@@ -18,6 +18,17 @@ class RunFolderError(ResadaptError, ValueError):
     """A run folder that is missing, partial or corrupt."""
 
 
+def fresh_dir(root: Path, name: str) -> Path:
+    """``root/<name>-<YYYYmmdd-HHMMSS>``, with ``-1``, ``-2``... appended if that exists."""
+    import time
+
+    base = Path(root) / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    path, i = base, 1
+    while path.exists():
+        path, i = Path(f"{base}-{i}"), i + 1
+    return path
+
+
 def _json_default(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()

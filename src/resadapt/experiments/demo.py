@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from resadapt.errors import ResadaptError
+from resadapt.experiments.artifacts import fresh_dir
 from resadapt.experiments.run import RunRequest, execute, resolve, save_run
 
 DEMO_ROBOT = "quadruped"
@@ -72,11 +73,7 @@ def _demo_spec(robot: str):
 
 
 def default_demo_dir(root: Path = Path("runs")) -> Path:
-    base = root / f"demo-{time.strftime('%Y%m%d-%H%M%S')}"
-    path, i = base, 1
-    while path.exists():
-        path, i = Path(f"{base}-{i}"), i + 1
-    return path
+    return fresh_dir(root, "demo")
 
 
 def verdict(summary: dict) -> str:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import platform
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from resadapt.errors import UnknownChoiceError
-from resadapt.experiments.artifacts import write_json, write_series
+from resadapt.experiments.artifacts import fresh_dir, write_json, write_series
 from resadapt.experiments.config import apply_overrides, to_dict
 from resadapt.robots import CONTROLLERS, get_robot
 from resadapt.sim.loop import LoopResult, run_loop
@@ -108,12 +107,7 @@ def _round(value: Any) -> Any:
 
 
 def default_run_dir(request: RunRequest, scenario_name: str, root: Path = Path("runs")) -> Path:
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    base = root / f"{request.robot}-{request.controller}-{scenario_name}-s{request.seed}-{stamp}"
-    path, i = base, 1
-    while path.exists():
-        path, i = Path(f"{base}-{i}"), i + 1
-    return path
+    return fresh_dir(root, f"{request.robot}-{request.controller}-{scenario_name}-s{request.seed}")
 
 
 def save_run(outcome: RunOutcome, request: RunRequest, out_dir: Path) -> Path:

@@ -37,7 +37,6 @@ import math
 import os
 import re
 import sys
-import time
 import traceback
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
@@ -46,7 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from resadapt.errors import ConfigError, ResadaptError
-from resadapt.experiments.artifacts import RunFolderError, read_json, write_json
+from resadapt.experiments.artifacts import RunFolderError, fresh_dir, read_json, write_json
 from resadapt.experiments.progress import Progress
 from resadapt.experiments.run import RunRequest, execute, resolve, save_run
 from resadapt.experiments.table import ResultsTable
@@ -474,11 +473,7 @@ class SweepResult:
 
 
 def default_sweep_dir(name: str, root: Path = Path("runs")) -> Path:
-    base = root / f"sweep-{name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    path, i = base, 1
-    while path.exists():
-        path, i = Path(f"{base}-{i}"), i + 1
-    return path
+    return fresh_dir(root, f"sweep-{name}")
 
 
 def run_sweep(
