@@ -110,9 +110,18 @@ def test_bad_settings_are_config_errors(kwargs):
 
 
 def test_robots_take_label_clip_from_their_config():
-    out = execute(RunRequest("quadruped", "residual", "no-payload", {"label_clip": "6"}, 1.2))
+    clip = {"learner.label_clip": "6"}
+    out = execute(RunRequest("quadruped", "residual", "no-payload", clip, 1.2))
     assert not out.summary["fell"]
     assert isinstance(out.robot.residual.learner, ClippedLabels)
-    arm = execute(RunRequest("arm", "residual", "payload", {"label_clip": "6"}, 0.5))
+    arm = execute(RunRequest("arm", "residual", "payload", clip, 0.5))
     assert isinstance(arm.robot.residual.learner, ClippedLabels)
     assert np.isfinite(arm.summary["metrics"]["rms_tracking_error"])
+
+
+def test_make_learner_wraps_only_when_label_clip_is_set():
+    from resadapt.learning import LearnerConfig, make_learner
+
+    assert isinstance(make_learner(LearnerConfig(), M, D), SlidingWindowRidge)
+    clipped = make_learner(LearnerConfig(label_clip=4.0), M, D)
+    assert isinstance(clipped, ClippedLabels) and clipped.clip == 4.0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from resadapt.errors import UnknownChoiceError
 from resadapt.learning.rls import RecursiveLeastSquares
+from resadapt.learning.robust import ClippedLabels
 from resadapt.learning.settings import LearnerConfig
 from resadapt.learning.window import SlidingWindowRidge
 
@@ -14,8 +15,16 @@ def make_learner(config: LearnerConfig, n_inputs: int, n_outputs: int):
     """The learner ``config`` describes, for n_inputs covariates and n_outputs labels.
 
     ``min_samples == 0`` means the learner's default (the window for ``window``, m + 1 for
-    ``rls``). Bad values raise ConfigError, an unknown method UnknownChoiceError.
+    ``rls``); ``label_clip > 0`` wraps the learner in :class:`ClippedLabels`. Bad values raise
+    ConfigError, an unknown method UnknownChoiceError.
     """
+    learner = _base_learner(config, n_inputs, n_outputs)
+    if config.label_clip > 0:
+        return ClippedLabels(learner, clip=config.label_clip)
+    return learner
+
+
+def _base_learner(config: LearnerConfig, n_inputs: int, n_outputs: int):
     min_samples = config.min_samples or None
     if config.method == "window":
         return SlidingWindowRidge(

@@ -8,10 +8,9 @@ import numpy as np
 
 from resadapt.errors import ConfigError
 from resadapt.learning._common import as_array, as_vector, positive_int
-from resadapt.learning.factory import make_learner  # re-exported: it used to live here
 from resadapt.learning.window import SlidingWindowRidge
 
-__all__ = ["ResidualModel", "make_learner"]
+__all__ = ["ResidualModel"]
 
 
 class ResidualModel:

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
+
+from resadapt.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -23,3 +26,13 @@ class LearnerConfig:
     backend: Literal["auto", "numba", "numpy"] = field(
         default="auto", metadata={"help": "auto: numba if installed; numpy: pure reference"}
     )
+    label_clip: float = field(
+        default=0.0,
+        metadata={"help": "clip learner labels at this many robust sigmas around the "
+                          "prediction (learning.robust.ClippedLabels); 0 = off"},
+    )
+
+    @staticmethod
+    def validate_label_clip(value: float, key: str) -> None:
+        if not (0.0 <= value < math.inf):
+            raise ConfigError(f"bad value {value!r} for {key}; expected a number >= 0 (0 = off)")

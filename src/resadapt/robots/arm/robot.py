@@ -33,12 +33,7 @@ class ArmRobot(SampleAccounting):
         self.nominal = MujocoJointSpaceModel(build_model(0.0, 1.0))
         self.residual = None
         if controller == "residual":
-            learner = make_learner(config.learner, 2, 2)
-            if config.label_clip > 0:
-                from resadapt.learning.robust import ClippedLabels
-
-                learner = ClippedLabels(learner, clip=config.label_clip)
-            self.residual = ResidualModel(2, 2, learner)
+            self.residual = ResidualModel(2, 2, make_learner(config.learner, 2, 2))
         self.controller = ComputedTorqueController(
             self.nominal, config.kp, config.kd, config.torque_limit, self.residual,
             config.min_gain_ratio,

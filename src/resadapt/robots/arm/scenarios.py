@@ -44,21 +44,12 @@ class ArmConfig:
                           "positive definite; -inf = off"},
     )
     learner: LearnerConfig = field(default_factory=LearnerConfig)
-    label_clip: float = field(
-        default=0.0,
-        metadata={"help": "clip learner labels at this many robust sigmas around the "
-                          "prediction (learning.robust.ClippedLabels); 0 = off"},
-    )
     faults: FaultConfig = field(default_factory=FaultConfig)
     profile: bool = field(
         default=False,
         metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
     )
 
-    @staticmethod
-    def validate_label_clip(value: float, key: str) -> None:
-        if not (0.0 <= value < math.inf):
-            raise ConfigError(f"bad value {value!r} for {key}; expected a number >= 0 (0 = off)")
 
 
 def default_config() -> ArmConfig:

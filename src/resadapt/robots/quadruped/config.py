@@ -2,7 +2,7 @@
 
 Every leaf is a ``--set`` key, e.g. ``payload.mass=10``, ``payload.schedule=0.9:5,5.4:10``,
 ``command.vx=0.3``, ``torque_limit=inf``, ``estimator=kalman``, ``learn=linear``,
-``faults.dropout_rate=0.01``, ``label_clip=5``, ``profile=true``.
+``faults.dropout_rate=0.01``, ``learner.label_clip=5``, ``profile=true``.
 """
 
 from __future__ import annotations
@@ -162,21 +162,11 @@ class QuadrupedConfig:
     gains: StanceGains = field(default_factory=StanceGains)
     gait: GaitConfig = field(default_factory=GaitConfig)
     learner: LearnerConfig = field(default_factory=lambda: LearnerConfig(ridge=DEFAULT_RIDGE))
-    label_clip: float = field(
-        default=0.0,
-        metadata={"help": "clip learner labels at this many robust sigmas around the "
-                          "prediction (learning.robust.ClippedLabels); 0 = off"},
-    )
     faults: FaultConfig = field(default_factory=FaultConfig)
     profile: bool = field(
         default=False,
         metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
     )
-
-    @staticmethod
-    def validate_label_clip(value, key):
-        if value < 0 or not math.isfinite(value):
-            raise ConfigError(f"bad value {value!r} for {key}; expected a number >= 0 (0 = off)")
 
     @staticmethod
     def validate_covariate_scale(value, key):

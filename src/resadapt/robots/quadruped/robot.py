@@ -71,12 +71,7 @@ class QuadrupedRobot(SampleAccounting):
             from resadapt.learning import FiniteDifferenceAccel, ResidualModel, make_learner
 
             rows = 3 if config.learn == "linear" else 6
-            learner = make_learner(config.learner, 6, rows)
-            if config.label_clip > 0:
-                from resadapt.learning.robust import ClippedLabels
-
-                learner = ClippedLabels(learner, clip=config.label_clip)
-            residual = ResidualModel(6, rows, learner)
+            residual = ResidualModel(6, rows, make_learner(config.learner, 6, rows))
             accel = FiniteDifferenceAccel(6, CONTROL_PERIOD_S)
         self.residual = residual
         label_window = config.estimator_window if config.estimator == "kalman" else 1
