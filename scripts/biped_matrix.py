@@ -30,7 +30,7 @@ ROWS = [
     ("residual", "right-leg4x", []),
     ("residual", "mass2x", ["learner.window=10"]),
     ("residual", "mass2x", ["learner.window=1000"]),
-    ("residual", "mass2x", ["learner.window=1000", "learner.min_samples=100"]),
+    ("residual", "mass2x", ["learner.window=1000", "learner.min_samples=1000"]),
 ]
 
 

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from resadapt.errors import ConfigError, ShapeError, UnknownChoiceError
 from resadapt.learning import SlidingWindowRidge
 from resadapt.learning._layout import S_REJECTED
+from resadapt.learning.window import WARMUP_CAP
 
 from .reference import assert_close_params, batch_ridge, ridge_objective
 
@@ -73,6 +74,21 @@ def test_paper_default_zero_until_window_full():
         assert np.all(learner.predict_one(u[t]) == 0)
     learner.learn_one(u[99], y[99])
     assert learner.ready and np.abs(learner.weight).max() > 0.1
+
+
+def test_long_window_warms_up_at_100_samples_as_a_growing_window():
+    """k > 100: the residual starts at 100 samples, fitted on every sample so far."""
+    rng = np.random.default_rng(13)
+    u, y = stream(rng, 400, 3, 2)
+    learner = SlidingWindowRidge(3, 2, window=1000, ridge=1e-3)
+    assert learner._min_samples == WARMUP_CAP == 100
+    for t in range(400):
+        learner.learn_one(u[t], y[t])
+        assert learner.ready == (t + 1 >= 100)
+        if t + 1 in (100, 250, 400):
+            assert_close_params(learner.weight, learner.bias,
+                                *batch_ridge(u[:t + 1], y[:t + 1], 1e-3))
+    assert SlidingWindowRidge(3, 2, window=40)._min_samples == 40
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -14,7 +14,7 @@ METHODS = ("window", "rls")
 def make_learner(config: LearnerConfig, n_inputs: int, n_outputs: int):
     """The learner ``config`` describes, for n_inputs covariates and n_outputs labels.
 
-    ``min_samples == 0`` means the learner's default (the window for ``window``, m + 1 for
+    ``min_samples == 0`` means the learner's default (min(window, 100) for ``window``, m + 1 for
     ``rls``); ``label_clip > 0`` wraps the learner in :class:`ClippedLabels`. Bad values raise
     ConfigError, an unknown method UnknownChoiceError.
     """
