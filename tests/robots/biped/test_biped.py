@@ -349,6 +349,20 @@ def test_residual_walks_mass2x_and_learns_the_applied_torque():
     np.testing.assert_allclose(np.array(learned), np.array(applied), atol=1e-9)
 
 
+@needs_learning
+def test_long_window_acts_after_100_samples_not_after_k():
+    """k = 1000 on mass2x: the default warm-up (100 samples) keeps the robot up past the
+    baseline's fall at ~1.1 s; waiting for the full window (min_samples = k) falls with it."""
+    waits = run_loop(make("mass2x", "residual", **{"learner.window": "1000",
+                                                   "learner.min_samples": "1000"}), 2.5)
+    assert waits.fell and waits.survived_s < 1.3
+    robot = make("mass2x", "residual", **{"learner.window": "1000"})
+    result = run_loop(robot, 2.5)
+    assert not result.fell, result.fall_reason
+    active = result.series["residual_bias_norm"] > 0
+    assert 0.08 < result.series["t"][np.argmax(active)] < 0.2  # first fit at 100 samples
+
+
 def test_touchdown_reorders_the_last_input_for_the_smoothing_term():
     """The QP compares u with the last input motor by motor: at a touchdown the halves swap."""
     robot = make()
