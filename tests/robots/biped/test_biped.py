@@ -15,6 +15,7 @@ from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.dynamics import stance_dofs, stance_foot_kernel
 from resadapt.robots.biped.gait import load_gait, output_kernel
 from resadapt.robots.biped.model import build_model
+from resadapt.robots.biped.stance_residual import gain_passes, relative_gain_floor
 from resadapt.sim.loop import run_loop
 
 
@@ -291,7 +292,8 @@ def test_short_nominal_walk(nominal_walk):
     assert not result.fell, result.fall_reason
     m = robot.metrics(result.series)
     assert set(m) == {"steps", "rms_output_error", "rms_torque", "peak_torque",
-                      "mean_forward_speed"}
+                      "mean_forward_speed", "model_fallback_fraction"}
+    assert m["model_fallback_fraction"] == 0.0  # the nominal controller has no residual
     assert m["steps"] >= 6
     assert m["mean_forward_speed"] == pytest.approx(robot.gait.speed_mps, rel=0.25)
     assert robot.qp_failures == 0
@@ -347,6 +349,70 @@ def test_residual_walks_mass2x_and_learns_the_applied_torque():
     # learn() runs in control() before the new torque is written, so ctrl still holds the
     # torque applied over the period the sample describes
     np.testing.assert_allclose(np.array(learned), np.array(applied), atol=1e-9)
+
+
+def test_relative_gain_floor():
+    rng = np.random.default_rng(5)
+    a_bar = rng.normal(size=(4, 4)) + 5 * np.eye(4)
+    assert relative_gain_floor(a_bar, a_bar) == pytest.approx(1.0)
+    assert relative_gain_floor(a_bar, 0.5 * a_bar) == pytest.approx(0.5)  # mass2x
+    heavier = a_bar @ np.diag([1.0, 0.25, 1.0, 1.0])  # one input 4x weaker
+    assert relative_gain_floor(a_bar, heavier) == pytest.approx(0.25)
+    flipped = a_bar @ np.diag([1.0, -0.5, 1.0, 1.0])  # one input acting backwards
+    assert relative_gain_floor(a_bar, flipped) == pytest.approx(-0.5)
+    rot = np.array([[0.0, -1.0], [1.0, 0.0]])  # eigenvalues +-i: no positive effect at all
+    g = np.eye(4)
+    g[:2, :2] = rot
+    assert relative_gain_floor(a_bar, a_bar @ g) == pytest.approx(0.0, abs=1e-12)
+    assert relative_gain_floor(a_bar, np.full((4, 4), np.nan)) == -np.inf
+
+
+def test_gain_passes_agrees_with_the_eigenvalues():
+    """The Routh-Hurwitz test used in the loop == min Re eig(a_bar^-1 a) > ratio."""
+    rng = np.random.default_rng(6)
+    checked = 0
+    for _ in range(3000):
+        a_bar = rng.normal(size=(4, 4)) + rng.uniform(0, 4) * np.eye(4)
+        g = rng.normal(size=(4, 4)) * rng.uniform(0.1, 1) + rng.uniform(0, 2) * np.eye(4)
+        a, ratio = a_bar @ g, rng.uniform(-0.5, 1.0)
+        floor = relative_gain_floor(a_bar, a)
+        if abs(floor - ratio) < 1e-6:
+            continue
+        assert gain_passes(a_bar, a, ratio) == (floor > ratio), (floor, ratio)
+        checked += 1
+    assert checked > 2900
+    a_bar = np.eye(4)
+    assert not gain_passes(a_bar, np.full((4, 4), np.nan), 0.1)
+    assert gain_passes(a_bar, -a_bar, -np.inf)  # -inf: the check is off
+
+
+@needs_learning
+def test_gain_check_falls_back_to_the_nominal_gain_with_the_residual_offset():
+    """A learned weight that reverses an input: that step uses a_bar, with the offset the
+    corrected model predicts at the last input, and is counted."""
+    robot = make("mass2x", "residual")
+    for _ in range(150):
+        robot.control()
+        robot.advance()
+    assert robot.residual.live.learner.ready and robot.model_fallbacks == 0
+    seen = {}
+    solve = robot.qp.solve
+
+    def spy(eta, a, b):
+        seen["a"], seen["b"] = a.copy(), b.copy()
+        return solve(eta, a, b)
+
+    robot.qp.solve = spy
+    q, qd = robot.data.qpos.copy(), robot.data.qvel.copy()
+    a_bar, b_bar = robot.nominal.terms(q, qd, robot.stance, robot._jac_y, robot._jy_dqd)
+    weight = -2.0 * a_bar  # corrected gain -a_bar: every input backwards
+    bias = robot.residual.bias
+    robot.residual.live.correct = lambda a, b: (a + weight, b + bias)
+    u_prev = robot.qp.u_prev.copy()
+    robot.control()
+    assert robot.model_fallbacks == 1 and robot.record()["model_fallback"] == 1.0
+    np.testing.assert_allclose(seen["a"], a_bar, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(seen["b"], b_bar + weight @ u_prev + bias, rtol=1e-9, atol=1e-6)
 
 
 @needs_learning

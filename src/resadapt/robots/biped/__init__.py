@@ -13,5 +13,5 @@ SPEC = RobotSpec(
     default_duration_s=20.0,
     build=build,
     metric_names=("steps", "rms_output_error", "rms_torque", "peak_torque",
-                  "mean_forward_speed"),
+                  "mean_forward_speed", "model_fallback_fraction"),
 )

@@ -14,7 +14,11 @@ Each control period (1 kHz):
    plant clips at, so commanded = applied). Samples whose difference straddles an impact, or
    in the ``impact_skip_steps`` after one (the soft impact settles in ~20-30 ms), are not
    learned from. Covariate and label pass through the same low-pass (``sample_cutoff_hz``);
-4. nominal terms a_bar, b_bar at the measured state (:mod:`dynamics`), corrected by the residual;
+4. nominal terms a_bar, b_bar at the measured state (:mod:`dynamics`), corrected by the residual
+   (a = a_bar + a_res, b = b_bar + b_res, eq. 18). Gain check: if the corrected gain relative to
+   the nominal one, ``a_bar^-1 a``, has an eigenvalue with real part below ``min_gain_ratio``,
+   the step uses the nominal gain with the residual's prediction at the last input as offset,
+   ``a = a_bar``, ``b = b_bar + a_res u_prev + b_res`` (counted in ``model_fallbacks``);
 5. CLF-QP -> u (stance order), mapped to the right/left motors.
 
 Inputs and outputs are stance-relative ([stance hip, stance knee, swing hip, swing knee]);
@@ -45,7 +49,7 @@ from resadapt.robots.biped.gait import Gait, load_gait, output_kernel
 from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.robots.biped.speed import OverspeedLimiter
-from resadapt.robots.biped.stance_residual import StanceResidual
+from resadapt.robots.biped.stance_residual import StanceResidual, gain_passes
 from resadapt.sim.faults import SampleAccounting
 
 MIN_HIP_HEIGHT_M = 0.5
@@ -109,6 +113,8 @@ class BipedRobot(SampleAccounting):
         self._foot_geom = (m.geom("right_foot").id, m.geom("left_foot").id)
         self._toe_site = (m.site("right_toe").id, m.site("left_toe").id)
         self.qp_failures = 0
+        self.model_fallbacks = 0  # steps where the corrected gain failed the gain check
+        self._model_fallback = False
         self.n_impacts = 0
         self._last_impact_s = -math.inf
         sc = config.speed
@@ -272,6 +278,11 @@ class BipedRobot(SampleAccounting):
         a_bar, b_bar = self.nominal.terms(q, qd, self.stance, self._jac_y, self._jy_dqd)
         if self.residual is not None:
             a, b = self.residual.correct(a_bar, b_bar)
+            self._model_fallback = not gain_passes(a_bar, a, self.config.min_gain_ratio)
+            if self._model_fallback:
+                b += (a - a_bar) @ self.qp.u_prev
+                a = a_bar
+                self.model_fallbacks += 1
         else:
             a, b = a_bar, b_bar
         eta = self._eta
@@ -320,6 +331,7 @@ class BipedRobot(SampleAccounting):
             "residual_weight_norm": w,
             "residual_bias_norm": bias,
             "qp_found": float(self._found),
+            "model_fallback": float(self._model_fallback),
             "step_offset": self.speed.offset_rad,
         }
 
@@ -368,12 +380,13 @@ class BipedRobot(SampleAccounting):
 
 
 def biped_metrics(series: dict[str, np.ndarray]) -> dict[str, float]:
-    """steps, rms_output_error [rad], rms_torque / peak_torque [N m], mean_forward_speed [m/s]."""
+    """steps, rms_output_error [rad], rms_torque / peak_torque [N m], mean_forward_speed [m/s],
+    model_fallback_fraction (steps whose corrected gain failed the gain check)."""
     t = series.get("t", np.zeros(0))
     if t.size == 0:
         nan = math.nan
         return {"steps": 0, "rms_output_error": nan, "rms_torque": nan, "peak_torque": nan,
-                "mean_forward_speed": nan}
+                "mean_forward_speed": nan, "model_fallback_fraction": nan}
     y, tau, x = series["y"], series["torque"], series["hip_x"]
     stance = series["stance"]
     duration = float(t[-1] - t[0])
@@ -383,6 +396,8 @@ def biped_metrics(series: dict[str, np.ndarray]) -> dict[str, float]:
         "rms_torque": float(np.sqrt(np.mean(tau**2))),
         "peak_torque": float(np.max(np.abs(tau))),
         "mean_forward_speed": float((x[-1] - x[0]) / duration) if duration > 0 else math.nan,
+        "model_fallback_fraction": (float(np.mean(series["model_fallback"]))
+                                    if "model_fallback" in series else 0.0),
     }
 
 

@@ -146,6 +146,11 @@ class BipedConfig:
         default=0.0,
         metadata={"help": "low-pass on ydd only [Hz], lags the label behind u; 0 = off"},
     )
+    min_gain_ratio: float = field(
+        default=0.1,
+        metadata={"help": "gain check: nominal gain + residual offset when min Re eig of "
+                          "a_bar^-1 (a_bar + a_res) is below this; -inf = off"},
+    )
     clf: ClfConfig = field(default_factory=ClfConfig)
     speed: SpeedConfig = field(default_factory=SpeedConfig)
     learner: LearnerConfig = field(default_factory=_biped_learner)
