@@ -59,6 +59,9 @@ def _build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="fewer repeats (for smoke tests)")
 
     d = sub.add_parser("demo", help="the main job: baseline vs residual, written to runs/")
+    d.add_argument("--robot", default=None, help="default: quadruped")
+    d.add_argument("--scenario", default=None,
+                   help="default: payload-12kg (quadruped), the robot's default otherwise")
     d.add_argument("--out", type=Path, default=None)
     d.add_argument("--duration", type=float, default=None)
     d.add_argument("--no-video", action="store_true")

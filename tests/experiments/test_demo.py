@@ -10,8 +10,9 @@ import pytest
 from resadapt.experiments import demo
 
 
-def args(out, duration=0.3, no_video=True):
-    return argparse.Namespace(out=out, duration=duration, no_video=no_video)
+def args(out, duration=0.3, no_video=True, robot=None, scenario=None):
+    return argparse.Namespace(out=out, duration=duration, no_video=no_video, robot=robot,
+                              scenario=scenario)
 
 
 def test_demo_constants_name_the_quadruped_payload_run():
@@ -36,6 +37,21 @@ def test_arm_demo_writes_runs_plot_and_report(tmp_path, monkeypatch, capsys):
         assert (d / name).is_file(), name
     report = (d / "report.md").read_text()
     assert "| nominal | tracked" in report and "![comparison](comparison.png)" in report
+    assert not (d / "paper_figure.png").exists()  # the arm is not in the paper
+
+
+def test_biped_demo_writes_the_papers_figure_3(tmp_path, monkeypatch, capsys):
+    """``resadapt demo --robot biped --scenario mass2x``: baseline vs residual, Fig. 3 style."""
+    monkeypatch.delenv(demo.ENV_ROBOT, raising=False)
+    monkeypatch.delenv(demo.ENV_SCENARIO, raising=False)
+    d = tmp_path / "d"
+    assert demo.demo_command(args(d, duration=1.5, robot="biped", scenario="mass2x")) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "biped mass2x, 1.5 s:"
+    assert "fell at 1.0" in lines[2] and "walked 1.50 s" in lines[3]
+    figure = d / "paper_figure.png"
+    assert figure.is_file() and figure.stat().st_size > 20_000
+    assert "![paper figure](paper_figure.png)" in (d / "report.md").read_text()
 
 
 def test_demo_reports_an_unavailable_robot_clearly(tmp_path, monkeypatch):

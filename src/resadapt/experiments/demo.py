@@ -4,12 +4,14 @@ baseline cannot handle, side by side.
 The quadruped trots with a 12 kg payload its nominal model knows nothing about, for 10 s, once
 with the nominal QP controller and once with the online residual. Written to
 ``runs/demo-<time>/``: one run folder per controller (``nominal/``, ``residual/``, each with
-its plots, report and video), ``comparison.png``/``.pdf`` overlaying the two, and ``report.md``.
-Prints a short table (controller, walked or fell at t, metrics) and where the report is.
+its plots, report and video), ``comparison.png``/``.pdf`` overlaying the two, the robot's
+paper-style figure ``paper_figure.png`` where it has one (A1: Fig. 4; RABBIT: Fig. 3, outputs
+and torques), and ``report.md``. Prints a short table (controller, walked or fell at t,
+metrics) and where the report is.
 
-The robot and scenario are the module constants below; the environment variables
-``RESADAPT_DEMO_ROBOT`` / ``RESADAPT_DEMO_SCENARIO`` override them (for development and tests,
-e.g. ``RESADAPT_DEMO_ROBOT=arm RESADAPT_DEMO_SCENARIO=payload``).
+The robot and scenario are the module constants below; ``--robot`` / ``--scenario`` (or the
+environment variables ``RESADAPT_DEMO_ROBOT`` / ``RESADAPT_DEMO_SCENARIO``) choose another,
+e.g. ``resadapt demo --robot biped --scenario mass2x`` for the paper's Fig. 3.
 """
 
 from __future__ import annotations
@@ -149,6 +151,10 @@ def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO
 
     comparison = plot_comparison(
         out_dir, [(c, o.series, o.summary) for c, o in outcomes.items()])
+    paper = None
+    if spec.paper_figure is not None:
+        paper = Path(spec.paper_figure({c: o.series for c, o in outcomes.items()},
+                                       out_dir / "paper_figure.png"))
     summaries = {c: o.summary for c, o in outcomes.items()}
     header, rows = summary_table(summaries)
     md = [f"# Demo: {spec.name}, scenario `{scenario_obj.name}`, {duration:g} s\n",
@@ -158,6 +164,8 @@ def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO
           _md_table(header, rows)]
     if comparison is not None:
         md.append(f"![comparison]({comparison.name}) ([PDF]({comparison.stem}.pdf))\n")
+    if paper is not None:
+        md.append(f"The paper's view of the same runs:\n\n![paper figure]({paper.name})\n")
     videos = [c for c in DEMO_CONTROLLERS if (out_dir / c / "video.mp4").exists()]
     if videos:
         md.append("Videos: " + ", ".join(f"[{c}]({c}/video.mp4)" for c in videos) + "\n")
@@ -174,8 +182,9 @@ def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO
 
 
 def demo_command(args) -> int:
-    robot = os.environ.get(ENV_ROBOT) or DEMO_ROBOT
-    scenario = os.environ.get(ENV_SCENARIO) or (DEMO_SCENARIO if robot == DEMO_ROBOT else None)
+    robot = getattr(args, "robot", None) or os.environ.get(ENV_ROBOT) or DEMO_ROBOT
+    scenario = (getattr(args, "scenario", None) or os.environ.get(ENV_SCENARIO)
+                or (DEMO_SCENARIO if robot == DEMO_ROBOT else None))
     duration = args.duration if args.duration is not None else DEMO_DURATION_S
     out_dir = args.out or default_demo_dir()
     result = run_demo(out_dir, robot, scenario, duration, video=not args.no_video)

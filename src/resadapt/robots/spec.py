@@ -27,6 +27,9 @@ class RobotSpec:
 
     ``build(config, controller, seed)`` returns an object implementing
     :class:`resadapt.sim.loop.Robot` for ``controller`` in :data:`CONTROLLERS`.
+    ``paper_figure(series_by_label, path)``, if given, writes the robot's paper-style
+    baseline-vs-residual figure (RABBIT: Fig. 3, outputs and torques; A1: Fig. 4) and returns
+    its path; ``resadapt demo`` writes it next to the generic comparison.
     """
 
     name: str
@@ -37,6 +40,7 @@ class RobotSpec:
     default_duration_s: float
     build: Callable[[Any, str, int], Any]
     metric_names: tuple[str, ...] = ()
+    paper_figure: Callable[[Mapping[str, Mapping[str, Any]], Any], Any] | None = None
 
     def scenario(self, name: str | None) -> Scenario:
         name = name or self.default_scenario

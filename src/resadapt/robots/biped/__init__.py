@@ -4,6 +4,13 @@ from resadapt.robots.biped.robot import build
 from resadapt.robots.biped.scenarios import SCENARIOS, default_config
 from resadapt.robots.spec import RobotSpec
 
+
+def _paper_figure(series_by_label, path):
+    from resadapt.robots.biped.plots import plot_comparison  # matplotlib only when drawing
+
+    return plot_comparison(series_by_label, path)
+
+
 SPEC = RobotSpec(
     name="biped",
     description="RABBIT planar biped, HZD virtual constraints + CLF-QP, 1 kHz",
@@ -14,4 +21,5 @@ SPEC = RobotSpec(
     build=build,
     metric_names=("steps", "rms_output_error", "rms_torque", "peak_torque",
                   "mean_forward_speed", "model_fallback_fraction"),
+    paper_figure=_paper_figure,
 )

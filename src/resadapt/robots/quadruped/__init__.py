@@ -5,6 +5,13 @@ from resadapt.robots.quadruped.robot import METRIC_NAMES, build
 from resadapt.robots.quadruped.scenarios import SCENARIOS
 from resadapt.robots.spec import RobotSpec
 
+
+def _paper_figure(series_by_label, path):
+    from resadapt.robots.quadruped.plots import plot_comparison  # matplotlib only when drawing
+
+    return plot_comparison(series_by_label, path)
+
+
 SPEC = RobotSpec(
     name="quadruped",
     description="Unitree A1 trot, stance force QP at 500 Hz, unknown payload on the trunk",
@@ -14,4 +21,5 @@ SPEC = RobotSpec(
     default_duration_s=10.0,
     build=build,
     metric_names=METRIC_NAMES,
+    paper_figure=_paper_figure,
 )
