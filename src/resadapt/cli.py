@@ -59,11 +59,15 @@ def _build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="fewer repeats (for smoke tests)")
 
     d = sub.add_parser("demo", help="the main job: baseline vs residual, written to runs/")
-    d.add_argument("--robot", default=None, help="default: quadruped")
+    from resadapt.experiments.demo import DEMO_DURATION_S, DEMO_ROBOT, DEMO_SCENARIO
+
+    d.add_argument("--robot", default=None, help=f"default: {DEMO_ROBOT}")
     d.add_argument("--scenario", default=None,
-                   help="default: payload-12kg (quadruped), the robot's default otherwise")
+                   help=f"default: {DEMO_SCENARIO} ({DEMO_ROBOT}), the robot's default otherwise")
     d.add_argument("--out", type=Path, default=None)
-    d.add_argument("--duration", type=float, default=None)
+    d.add_argument("--duration", type=float, default=None,
+                   help=f"[s]; default: {DEMO_DURATION_S:g} ({DEMO_ROBOT}), the scenario's or "
+                        "robot's default otherwise")
     d.add_argument("--no-video", action="store_true")
     return p
 

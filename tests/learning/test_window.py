@@ -66,7 +66,7 @@ def test_equals_scikit_learn_ridge(backend):
 def test_paper_default_zero_until_window_full():
     rng = np.random.default_rng(3)
     u, y = stream(rng, 101, 2, 2)
-    learner = SlidingWindowRidge(2, 2)  # window 100, min_samples = window
+    learner = SlidingWindowRidge(2, 2)  # window 100: min_samples = min(100, 100) = window
     for t in range(99):
         learner.learn_one(u[t], y[t])
         assert not learner.ready

@@ -58,6 +58,7 @@ class DemoResult:
     report: Path
     video_messages: list[str]
     wall_s: float
+    duration_s: float  # simulated length of each run
 
 
 def _demo_spec(robot: str):
@@ -178,18 +179,20 @@ def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO
 
     atomic_write_bytes(report, "\n".join(md).encode())
     return DemoResult(out_dir, spec.name, scenario_obj.name, summaries, report, messages,
-                      time.monotonic() - start)
+                      time.monotonic() - start, duration)
 
 
 def demo_command(args) -> int:
     robot = getattr(args, "robot", None) or os.environ.get(ENV_ROBOT) or DEMO_ROBOT
     scenario = (getattr(args, "scenario", None) or os.environ.get(ENV_SCENARIO)
                 or (DEMO_SCENARIO if robot == DEMO_ROBOT else None))
-    duration = args.duration if args.duration is not None else DEMO_DURATION_S
+    # the main job's 10 s; another robot runs its scenario's or its own default length
+    duration = (args.duration if args.duration is not None
+                else DEMO_DURATION_S if robot == DEMO_ROBOT else None)
     out_dir = args.out or default_demo_dir()
     result = run_demo(out_dir, robot, scenario, duration, video=not args.no_video)
     header, rows = summary_table(result.summaries)
-    print(f"{result.robot} {result.scenario}, {duration:g} s:")
+    print(f"{result.robot} {result.scenario}, {result.duration_s:g} s:")
     print(format_table(header, rows))
     print(f"report: {result.report}  ({result.wall_s:.0f} s)")
     return 0

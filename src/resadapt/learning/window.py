@@ -66,8 +66,9 @@ class SlidingWindowRidge(FlatStateLearner):
 
     the last term only if ``regularize_bias``. Weight W is d x m (``n_outputs`` x ``n_inputs``),
     bias b has d entries. Until ``min_samples`` samples (default: ``min(window, 100)``, see
-    ``WARMUP_CAP``) have been seen, both are zero: no residual before a window of the paper's
-    k = 100 is full; a longer window fits the samples it holds so far (a growing window).
+    ``WARMUP_CAP``) have been seen, both are zero. For window <= 100 that is the full window
+    (SPEC 1: "until k samples exist the residual is zero"); a longer window departs from it on
+    purpose and fits the samples it holds from sample 100 on (a growing window until full).
 
     How: the window's means mu (of u), nu (of labels) and centered scatters C_uu, C_ul are kept
     by Welford-style rank-one updates (add the new sample, remove the oldest from the ring

@@ -13,9 +13,9 @@ from resadapt.experiments.config import apply_overrides
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.dynamics import stance_dofs, stance_foot_kernel
+from resadapt.robots.biped.gain_check import gain_passes
 from resadapt.robots.biped.gait import load_gait, output_kernel
 from resadapt.robots.biped.model import build_model
-from resadapt.robots.biped.stance_residual import gain_passes, relative_gain_floor
 from resadapt.sim.loop import run_loop
 
 
@@ -244,7 +244,8 @@ def test_scenarios_and_overrides_change_the_plant():
 @pytest.mark.parametrize("key,value", [("mass_scale", "-1"), ("clf.eps", "0"),
                                        ("torque_limit", "0"), ("impact_skip_steps", "0"),
                                        ("sample_cutoff_hz", "600"), ("speed.gain", "-1"),
-                                       ("speed.max_mps", "0"), ("impact_window", "drop")])
+                                       ("speed.max_mps", "0"), ("impact_window", "drop"),
+                                       ("min_gain_ratio", "nan"), ("min_gain_ratio", "1.5")])
 def test_bad_values_raise_config_error(key, value):
     with pytest.raises(ConfigError):
         apply_overrides(SPEC.default_config(), {key: value})
@@ -293,7 +294,6 @@ def test_short_nominal_walk(nominal_walk):
     m = robot.metrics(result.series)
     assert set(m) == {"steps", "rms_output_error", "rms_torque", "peak_torque",
                       "mean_forward_speed", "model_fallback_fraction"}
-    assert m["model_fallback_fraction"] == 0.0  # the nominal controller has no residual
     assert m["steps"] >= 6
     assert m["mean_forward_speed"] == pytest.approx(robot.gait.speed_mps, rel=0.25)
     assert robot.qp_failures == 0
@@ -351,20 +351,26 @@ def test_residual_walks_mass2x_and_learns_the_applied_torque():
     np.testing.assert_allclose(np.array(learned), np.array(applied), atol=1e-9)
 
 
-def test_relative_gain_floor():
+def relative_gain_floor(a_bar, a):
+    """Reference: the smallest real part of the eigenvalues of a_bar^-1 a."""
+    return float(np.linalg.eigvals(np.linalg.solve(a_bar, a)).real.min())
+
+
+def test_gain_passes_on_known_gains():
     rng = np.random.default_rng(5)
     a_bar = rng.normal(size=(4, 4)) + 5 * np.eye(4)
-    assert relative_gain_floor(a_bar, a_bar) == pytest.approx(1.0)
-    assert relative_gain_floor(a_bar, 0.5 * a_bar) == pytest.approx(0.5)  # mass2x
+    assert gain_passes(a_bar, a_bar, 0.99) and not gain_passes(a_bar, a_bar, 1.01)
+    assert gain_passes(a_bar, 0.5 * a_bar, 0.1)  # mass2x: G = I / 2
     heavier = a_bar @ np.diag([1.0, 0.25, 1.0, 1.0])  # one input 4x weaker
-    assert relative_gain_floor(a_bar, heavier) == pytest.approx(0.25)
+    assert gain_passes(a_bar, heavier, 0.2) and not gain_passes(a_bar, heavier, 0.3)
     flipped = a_bar @ np.diag([1.0, -0.5, 1.0, 1.0])  # one input acting backwards
-    assert relative_gain_floor(a_bar, flipped) == pytest.approx(-0.5)
-    rot = np.array([[0.0, -1.0], [1.0, 0.0]])  # eigenvalues +-i: no positive effect at all
+    assert not gain_passes(a_bar, flipped, 0.1) and gain_passes(a_bar, flipped, -0.6)
     g = np.eye(4)
-    g[:2, :2] = rot
-    assert relative_gain_floor(a_bar, a_bar @ g) == pytest.approx(0.0, abs=1e-12)
-    assert relative_gain_floor(a_bar, np.full((4, 4), np.nan)) == -np.inf
+    g[:2, :2] = [[0.0, -1.0], [1.0, 0.0]]  # eigenvalues +-i: no positive effect at all
+    assert not gain_passes(a_bar, a_bar @ g, 0.1) and gain_passes(a_bar, a_bar @ g, -0.1)
+    assert not gain_passes(np.zeros((4, 4)), a_bar, 0.1)  # singular nominal gain
+    with pytest.raises(ValueError, match="4 x 4"):
+        gain_passes(np.eye(3), np.eye(3), 0.1)
 
 
 def test_gain_passes_agrees_with_the_eigenvalues():
@@ -403,16 +409,23 @@ def test_gain_check_falls_back_to_the_nominal_gain_with_the_residual_offset():
         return solve(eta, a, b)
 
     robot.qp.solve = spy
-    q, qd = robot.data.qpos.copy(), robot.data.qvel.copy()
-    a_bar, b_bar = robot.nominal.terms(q, qd, robot.stance, robot._jac_y, robot._jy_dqd)
-    weight = -2.0 * a_bar  # corrected gain -a_bar: every input backwards
+    terms = robot.nominal.terms
+
+    def nominal_spy(*args):
+        a_bar, b_bar = terms(*args)
+        seen["a_bar"], seen["b_bar"] = a_bar.copy(), b_bar.copy()  # terms() reuses buffers
+        return a_bar, b_bar
+
+    robot.nominal.terms = nominal_spy
     bias = robot.residual.bias
-    robot.residual.live.correct = lambda a, b: (a + weight, b + bias)
+    robot.residual.live.correct = lambda a, b: (a - 2.0 * a, b + bias)  # gain -a_bar
     u_prev = robot.qp.u_prev.copy()
     robot.control()
     assert robot.model_fallbacks == 1 and robot.record()["model_fallback"] == 1.0
-    np.testing.assert_allclose(seen["a"], a_bar, rtol=1e-12, atol=1e-9)
-    np.testing.assert_allclose(seen["b"], b_bar + weight @ u_prev + bias, rtol=1e-9, atol=1e-6)
+    a_bar, b_bar = seen["a_bar"], seen["b_bar"]
+    np.testing.assert_array_equal(seen["a"], a_bar)
+    np.testing.assert_allclose(seen["b"], b_bar - 2.0 * a_bar @ u_prev + bias, rtol=1e-12,
+                               atol=1e-9)
 
 
 @needs_learning

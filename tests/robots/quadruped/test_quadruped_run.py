@@ -133,7 +133,8 @@ def test_every_scenario_resolves():
 
 @pytest.mark.parametrize("key,value", [("payload.offset", "1,2"), ("estimator", "magic"),
                                        ("gains.kp", "1,2,3"), ("nope", "1"),
-                                       ("payload.mass", "-1")])
+                                       ("payload.mass", "-1"), ("min_gain_ratio", "nan"),
+                                       ("min_gain_ratio", "1")])
 def test_bad_keys_raise_project_errors(key, value):
     with pytest.raises((ConfigError, UnknownChoiceError)):
         apply_overrides(SPEC.default_config(), {key: value})

@@ -18,7 +18,8 @@ Each control period (1 kHz):
    (a = a_bar + a_res, b = b_bar + b_res, eq. 18). Gain check: if the corrected gain relative to
    the nominal one, ``a_bar^-1 a``, has an eigenvalue with real part below ``min_gain_ratio``,
    the step uses the nominal gain with the residual's prediction at the last input as offset,
-   ``a = a_bar``, ``b = b_bar + a_res u_prev + b_res`` (counted in ``model_fallbacks``);
+   ``a = a_bar``, ``b = b_bar + a_res u_prev + b_res`` (counted in ``model_fallbacks``;
+   :mod:`gain_check`);
 5. CLF-QP -> u (stance order), mapped to the right/left motors.
 
 Inputs and outputs are stance-relative ([stance hip, stance knee, swing hip, swing knee]);
@@ -45,11 +46,12 @@ from resadapt.control.clf import RESCLF
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.clf_qp import ClfQp
 from resadapt.robots.biped.dynamics import NominalDynamics, stance_dofs
+from resadapt.robots.biped.gain_check import gain_passes
 from resadapt.robots.biped.gait import Gait, load_gait, output_kernel
 from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.robots.biped.speed import OverspeedLimiter
-from resadapt.robots.biped.stance_residual import StanceResidual, gain_passes
+from resadapt.robots.biped.stance_residual import StanceResidual
 from resadapt.sim.faults import SampleAccounting
 
 MIN_HIP_HEIGHT_M = 0.5

@@ -168,6 +168,12 @@ class BipedConfig:
             raise ConfigError(f"bad value {value!r} for {key}; expected > 0 N m (inf allowed)")
 
     @staticmethod
+    def validate_min_gain_ratio(value: float, key: str) -> None:
+        if not (value < 1.0):  # also refuses NaN; the nominal gain itself has ratio 1
+            raise ConfigError(f"bad value {value!r} for {key}; expected a number below 1 "
+                              "(the nominal gain's own ratio), or -inf to turn the check off")
+
+    @staticmethod
     def validate_impact_skip_steps(value: int, key: str) -> None:
         if value < 1:
             raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 1")

@@ -30,89 +30,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numba
 import numpy as np
 
 from resadapt.robots.biped import constants as C
-
-
-@numba.njit(cache=True)
-def relative_gain_floor(a_bar: np.ndarray, a: np.ndarray) -> float:
-    """Smallest real part of the eigenvalues of ``a_bar^-1 a`` (-inf if not finite).
-
-    The corrected input gain relative to the nominal one: 1 where the residual adds nothing,
-    1/s along a direction s times heavier. The plants' own models on the shipped scenarios give
-    0.5 (mass2x, input-half), >= 0.27 (torso4x) and >= 0.24 (right-leg4x); a value near 0 or
-    below says the corrected model has an input direction with almost no or the opposite effect
-    of the nominal one, which no heavier or weaker plant produces.
-    """
-    if not (np.all(np.isfinite(a_bar)) and np.all(np.isfinite(a))):
-        return -np.inf
-    g = np.linalg.solve(a_bar, a)
-    return float(np.linalg.eigvals(g.astype(np.complex128)).real.min())
-
-
-@numba.njit(cache=True)
-def gain_passes(a_bar: np.ndarray, a: np.ndarray, ratio: float) -> bool:
-    """``relative_gain_floor(a_bar, a) > ratio`` without an eigenvalue solver (d = 4).
-
-    Every eigenvalue mu of G = a_bar^-1 a has Re mu > ratio iff the roots -(mu - ratio) of
-    det(s I + G - ratio I) = s^4 + c1 s^3 + c2 s^2 + c3 s + c4 are Hurwitz: c_k the elementary
-    symmetric functions of the eigenvalues of M = G - ratio I (from the traces of M, M^2, M^3,
-    M^4 by Newton's identities), tested by Routh-Hurwitz for a quartic. A 4 x 4 solve and three
-    4 x 4 products: ~1 us where the eigenvalue route costs ~7 us. ``ratio = -inf``: always True.
-    """
-    if ratio == -np.inf:
-        return True
-    if a.shape[0] != 4 or not (np.all(np.isfinite(a_bar)) and np.all(np.isfinite(a))):
-        return False
-    # M = a_bar^-1 a - ratio I by Gaussian elimination with partial pivoting on [a_bar | a]
-    lu = a_bar.copy()
-    m = a.copy()
-    for k in range(4):
-        p = k
-        for i in range(k + 1, 4):
-            if abs(lu[i, k]) > abs(lu[p, k]):
-                p = i
-        if lu[p, k] == 0.0:
-            return False  # singular nominal gain: no reference to compare with
-        if p != k:
-            for j in range(4):
-                lu[k, j], lu[p, j] = lu[p, j], lu[k, j]
-                m[k, j], m[p, j] = m[p, j], m[k, j]
-        for i in range(k + 1, 4):
-            f = lu[i, k] / lu[k, k]
-            for j in range(k, 4):
-                lu[i, j] -= f * lu[k, j]
-            for j in range(4):
-                m[i, j] -= f * m[k, j]
-    for k in range(3, -1, -1):
-        for j in range(4):
-            acc = m[k, j]
-            for i in range(k + 1, 4):
-                acc -= lu[k, i] * m[i, j]
-            m[k, j] = acc / lu[k, k]
-    for i in range(4):
-        m[i, i] -= ratio
-    p1 = p2 = p3 = p4 = 0.0
-    for i in range(4):
-        p1 += m[i, i]
-        for j in range(4):
-            m2_ij = 0.0
-            for k in range(4):
-                m2_ij += m[i, k] * m[k, j]
-            p2 += m[i, j] * m[j, i]
-            p3 += m2_ij * m[j, i]  # trace(M^2 M)
-            m2_ji = 0.0
-            for k in range(4):
-                m2_ji += m[j, k] * m[k, i]
-            p4 += m2_ij * m2_ji  # trace(M^2 M^2)
-    c1 = p1
-    c2 = (c1 * p1 - p2) / 2.0
-    c3 = (c2 * p1 - c1 * p2 + p3) / 3.0
-    c4 = (c3 * p1 - c2 * p2 + c1 * p3 - p4) / 4.0
-    return bool(c1 > 0.0 and c2 > 0.0 and c3 > 0.0 and c4 > 0.0 and c1 * c2 > c3
-                and c1 * c2 * c3 > c3 * c3 + c1 * c1 * c4)
 
 
 class StanceResidual:

@@ -174,6 +174,12 @@ class QuadrupedConfig:
             raise ConfigError(f"bad value for {key}: needs 6 finite numbers > 0")
 
     @staticmethod
+    def validate_min_gain_ratio(value, key):
+        if not (value < 1.0):  # also refuses NaN; the nominal gain itself has ratio 1
+            raise ConfigError(f"bad value {value!r} for {key}; expected a number below 1 "
+                              "(the nominal gain's own ratio), or -inf to turn the check off")
+
+    @staticmethod
     def validate_substeps(value, key):
         if value < 1:
             raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 1")
