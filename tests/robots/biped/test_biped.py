@@ -12,10 +12,15 @@ from resadapt.errors import ConfigError, UnknownChoiceError
 from resadapt.experiments.config import apply_overrides
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped import constants as C
-from resadapt.robots.biped.dynamics import stance_dofs, stance_foot_kernel
+from resadapt.robots.biped.dynamics import (
+    rigid_impact,
+    stance_dofs,
+    stance_foot_kernel,
+    swap_legs,
+)
 from resadapt.robots.biped.gain_check import gain_passes
 from resadapt.robots.biped.gait import load_gait, output_kernel
-from resadapt.robots.biped.model import build_model
+from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.sim.loop import run_loop
 
 
@@ -312,6 +317,72 @@ def test_reference_gait_is_a_periodic_orbit(nominal_walk):
     assert abs(vx[-1] - vx[-3]) < 0.02
     # impact (near) invariance: the first samples of each step stay close to the constraints
     assert np.max(np.abs(s["y"][impacts[1:] + 1])) < 0.05
+
+
+def _end_of_step(gait, theta_dot=1.0):
+    """The gait's state at s = 1 (right stance, foot pinned) for a phase rate ``theta_dot``."""
+    v, d1, d2 = np.zeros(4), np.zeros(4), np.zeros(4)
+    bezier_eval(gait.alpha, 1.0, v, d1, d2)
+    q = np.zeros(7)
+    q[3:] = v
+    q[2] = gait.theta_end - q[3] - 0.5 * q[4]
+    qd = np.zeros(7)
+    qd[3:] = d1 * theta_dot / (gait.theta_end - gait.theta_start)
+    qd[2] = theta_dot - qd[3] - 0.5 * qd[4]
+    jac = np.zeros((2, 7))
+    stance_foot_kernel(q, qd, C.RIGHT, C.FEMUR_LENGTH_M, C.TIBIA_LENGTH_M - C.FOOT_RADIUS_M,
+                       C.FOOT_RADIUS_M, jac, np.zeros(2))
+    qd[:2] = -jac[:, 2:] @ qd[2:]  # the stance foot does not move
+    return q, qd
+
+
+def test_rigid_impact_maps_the_gaits_end_onto_its_start():
+    """The HZD impact map on our model: the reference gait's end-of-step state (both feet on
+    the ground), through a rigid plastic touchdown of the left foot and the leg relabelling,
+    lands on the gait's own post-impact state x0, dx0 (FROST's, optimised on its model)."""
+    gait = load_gait()
+    model = build_model(PlantParameters(), contact=False)
+    data = mujoco.MjData(model)
+    q, qd_minus = _end_of_step(gait)
+    data.qpos[:] = q
+    mujoco.mj_kinematics(model, data)
+    toes = [data.site_xpos[model.site(n).id][2] for n in ("right_toe", "left_toe")]
+    assert abs(toes[0] - toes[1]) < 1e-4  # s = 1 is a touchdown configuration
+    qd_plus, impulse = rigid_impact(model, data, q, qd_minus, C.LEFT)
+    jac = np.zeros((2, 7))
+    stance_foot_kernel(q, qd_plus, C.LEFT, C.FEMUR_LENGTH_M, C.TIBIA_LENGTH_M - C.FOOT_RADIUS_M,
+                       C.FOOT_RADIUS_M, jac, np.zeros(2))
+    np.testing.assert_allclose(jac @ qd_plus, 0.0, atol=1e-12)  # new stance foot stops
+    assert impulse[1] > 0  # the ground pushes up
+    q_rel, qd_rel = swap_legs(q), swap_legs(qd_plus)
+    np.testing.assert_allclose(q_rel[2:], gait.q0[2:], atol=0.01)
+    scale = float(qd_rel @ gait.qd0 / (qd_rel @ qd_rel))  # theta_dot before impact
+    assert 1.0 < scale < 2.0
+    err = np.linalg.norm(scale * qd_rel - gait.qd0) / np.linalg.norm(gait.qd0)
+    assert err < 0.04, err  # measured 0.024
+    # and the post-impact state is (near) the zero-dynamics manifold: impact invariance
+    y, dy, *_ = outputs(q_rel, scale * qd_rel, gait=gait)
+    assert np.abs(y).max() < 0.01 and np.abs(dy).max() < 0.3
+
+
+def test_rigid_impact_depends_on_mass_ratios_only():
+    """Doubling every mass and inertia leaves the post-impact velocity unchanged and doubles
+    the impulse; a 4x torso changes the velocity (the map sees the real inertia)."""
+    gait = load_gait()
+    q, qd_minus = _end_of_step(gait)
+
+    def impact(**scale):
+        body_scale = tuple(scale.get(name, 1.0) for name in C.BODIES)
+        model = build_model(PlantParameters(body_scale=body_scale), contact=False)
+        return rigid_impact(model, mujoco.MjData(model), q, qd_minus, C.LEFT)
+
+    base, f_base = impact()
+    doubled, f_doubled = impact(**dict.fromkeys(C.BODIES, 2.0))
+    np.testing.assert_allclose(doubled, base, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(f_doubled, 2.0 * f_base, rtol=1e-9)
+    heavy_torso, _ = impact(torso=4.0)
+    assert np.abs(heavy_torso - base).max() > 0.05
+    np.testing.assert_array_equal(swap_legs(swap_legs(base)), base)
 
 
 def test_fall_is_reported_and_stops_the_loop():

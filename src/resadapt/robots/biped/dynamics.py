@@ -13,6 +13,10 @@ centre)::
 
 One ``mj_forward`` (about 3 us: it also factors M) and one ``mj_solveM`` with seven right-hand
 sides, then small compiled linear algebra.
+
+:func:`rigid_impact` is the HZD literature's impact model (rigid, plastic, instantaneous; the
+old stance foot lifts off), used to verify the gait and the model (tests); the simulated plant
+has MuJoCo's soft contact instead (docs/biped.md, Model).
 """
 
 from __future__ import annotations
@@ -105,6 +109,40 @@ def constrained_kernel(minv_rhs, jac_c, jc_dqd, jac_y, jy_dqd, stance, a_out, b_
         for j in range(7):
             acc += jac_y[i, j] * work[j, 4]
         b_out[i] = acc
+
+
+def rigid_impact(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray, qd: np.ndarray,
+                 new_stance: int) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity just after a rigid plastic touchdown of leg ``new_stance``, and the impulse.
+
+    Solves ``M (qd+ - qd-) = J' F``, ``J qd+ = 0`` with M the inertia of ``model`` at q and J
+    the new stance foot's rolling-contact Jacobian (2 x 7). Returns (qd+ (7), F (2) [N s]:
+    x, z impulse on the foot). Coordinates are not relabelled (qpos is physical; the stance
+    label is the robot's). ``data`` is scratch space for ``model``.
+    """
+    q = np.asarray(q, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    data.qpos[:] = q
+    data.qvel[:] = qd
+    mujoco.mj_forward(model, data)
+    mass = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass)
+    jac = np.zeros((2, 7))
+    stance_foot_kernel(q, qd, new_stance, C.FEMUR_LENGTH_M, C.TIBIA_LENGTH_M - C.FOOT_RADIUS_M,
+                       C.FOOT_RADIUS_M, jac, np.zeros(2))
+    kkt = np.zeros((9, 9))
+    kkt[:7, :7] = mass
+    kkt[:7, 7:] = -jac.T
+    kkt[7:, :7] = jac
+    sol = np.linalg.solve(kkt, np.concatenate([mass @ qd, np.zeros(2)]))
+    return sol[:7], sol[7:]
+
+
+def swap_legs(x: np.ndarray) -> np.ndarray:
+    """qpos or qvel with the right and left legs' joints exchanged (the relabelling that maps
+    a left-stance state to the mirror right-stance one)."""
+    x = np.asarray(x)
+    return x[[0, 1, 2, 5, 6, 3, 4]]
 
 
 def stance_dofs(stance: int) -> tuple[int, int, int, int]:
