@@ -19,8 +19,10 @@ from resadapt.experiments.sweep import (
     TIMING_COLUMNS,
     cell_id,
     load_spec,
+    run_cell,
     run_sweep,
     set_text,
+    store_files,
 )
 from resadapt.experiments.table import read_table
 
@@ -303,6 +305,82 @@ def test_ray_executor_gives_the_same_table_as_local(tmp_path):
     _, b, _ = read_table(ray_result.table)
     assert comparable(a) == comparable(b)
     assert all((tmp_path / "ray" / r["run_dir"] / "summary.json").is_file() for r in b)
+
+
+def test_shipped_cell_folder_is_written_by_the_driver(tmp_path, monkeypatch):
+    """What a Ray worker on another machine returns: the folder as bytes, nothing on its disk
+    at the driver's path; ``store_files`` recreates the same folder, summary.json last."""
+    import numpy as np
+
+    import resadapt.experiments.sweep as sweep_module
+
+    _, cells = load_spec(write(tmp_path, TINY))
+    cell = cells[1]
+    task = {"cell_id": cell.cell_id, "request": dataclasses.asdict(cell.request),
+            "run_dir": str(tmp_path / "driver" / cell.run_subdir)}
+    shipped = run_cell({**task, "ship_files": True})
+    assert shipped["status"] == "ok" and not (tmp_path / "driver").exists()
+    assert set(shipped["files"]) == {"config.json", "series.npz", "summary.json"}
+    order = []
+    real_write = sweep_module.atomic_write_bytes
+
+    def spy(path, payload):
+        order.append(Path(path).name)
+        real_write(path, payload)
+
+    monkeypatch.setattr(sweep_module, "atomic_write_bytes", spy)
+    store_files(Path(task["run_dir"]), shipped["files"])
+    assert order[-1] == "summary.json"
+    local = run_cell({**task, "run_dir": str(tmp_path / "local")})
+    assert local["summary"]["metrics"] == shipped["summary"]["metrics"]
+    with np.load(Path(task["run_dir"]) / "series.npz") as a, \
+            np.load(tmp_path / "local" / "series.npz") as b:
+        assert set(a) == set(b) and all(np.array_equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match="escapes"):
+        store_files(tmp_path / "x", {"../evil.txt": b""})
+
+
+def test_shipped_failure_brings_its_traceback(tmp_path):
+    _, cells = load_spec(write(tmp_path, TINY))
+    request = dataclasses.asdict(cells[0].request)
+    request["overrides"] = {"nope": "1"}  # resolves only at run time here: a failed cell
+    shipped = run_cell({"cell_id": "x", "request": request, "ship_files": True,
+                        "run_dir": str(tmp_path / "never")})
+    assert shipped["status"] == "failed" and "nope" in shipped["error"]
+    assert "Traceback" in shipped["files"]["error.txt"].decode()
+
+
+@pytest.mark.slow
+def test_ray_cluster_address_gives_the_same_table_and_complete_folders(tmp_path):
+    """A Ray head started as its own process (``ray start --head``), joined by --address:
+    the cluster's workers are not the driver's children, so folders must come back."""
+    pytest.importorskip("ray")
+    ray_cli = Path(sys.executable).with_name("ray")
+    port = "6391"
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    start = subprocess.run([str(ray_cli), "start", "--head", f"--port={port}", "--num-cpus=2",
+                            "--include-dashboard=false", "--disable-usage-stats"],
+                           capture_output=True, text=True, env=env, timeout=120)
+    assert start.returncode == 0, start.stderr
+    try:
+        spec_path = write(tmp_path, TINY)
+        out = tmp_path / "cluster"
+        proc = resadapt("sweep", str(spec_path), "--executor", "ray", "--address",
+                        f"127.0.0.1:{port}", "--out", str(out), "--quiet", env=env)
+        assert proc.returncode == 0, proc.stderr
+    finally:
+        subprocess.run([str(ray_cli), "stop", "--force"], capture_output=True, env=env,
+                       timeout=120)
+    spec, _ = load_spec(spec_path)
+    local = run_sweep(spec, tmp_path / "local", executor="local", workers=2, quiet=True,
+                      stream=sys.stderr)
+    _, a, _ = read_table(local.table)
+    _, b, _ = read_table(out / "results.csv")
+    assert comparable(a) == comparable(b)
+    for row in b:
+        folder = out / row["run_dir"]
+        assert {p.name for p in folder.iterdir()} == {"config.json", "series.npz",
+                                                      "summary.json"}
 
 
 def test_ray_missing_gives_an_install_hint(tmp_path, monkeypatch):

@@ -25,7 +25,9 @@ a row (``ok`` or ``failed``) and re-runs every cell without one. A cell that rai
 ``failed`` row carrying the error (traceback in ``cells/<cell_id>/error.txt``); the sweep goes on.
 While a sweep runs, rows are in completion order; when every cell has a row the table is
 rewritten atomically in cell order, so the same spec gives the same table with either executor
-(apart from the timing columns).
+(apart from the timing columns). With Ray the workers may be other machines: each cell's folder
+is written on its worker into a scratch directory and shipped back with the result, and the
+driver writes it under ``cells/`` (every node needs resadapt installed, not a shared disk).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ import math
 import os
 import re
 import sys
+import tempfile
 import traceback
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
@@ -45,7 +48,13 @@ from pathlib import Path
 from typing import Any
 
 from resadapt.errors import ConfigError, ResadaptError
-from resadapt.experiments.artifacts import RunFolderError, fresh_dir, read_json, write_json
+from resadapt.experiments.artifacts import (
+    RunFolderError,
+    atomic_write_bytes,
+    fresh_dir,
+    read_json,
+    write_json,
+)
 from resadapt.experiments.progress import Progress
 from resadapt.experiments.run import RunRequest, execute, resolve, save_run
 from resadapt.experiments.table import ResultsTable
@@ -297,8 +306,17 @@ def run_cell(task: Mapping[str, Any]) -> dict[str, Any]:
     """Run one cell and write its folder; never raises: a failure comes back as data.
 
     ``task`` is plain data (picklable for a process pool or Ray): ``cell_id``, ``request`` (the
-    RunRequest fields) and ``run_dir``.
+    RunRequest fields) and ``run_dir``. With ``ship_files`` true (Ray: the task may run on
+    another machine) the folder is written to a scratch directory on the worker and comes back
+    as ``files`` ({relative path: bytes}) for the driver to write with :func:`store_files`.
     """
+    if task.get("ship_files"):
+        with tempfile.TemporaryDirectory(prefix="resadapt-cell-") as scratch:
+            result = run_cell({**task, "ship_files": False, "run_dir": scratch})
+            root = Path(scratch)
+            result["files"] = {str(p.relative_to(root)): p.read_bytes()
+                               for p in sorted(root.rglob("*")) if p.is_file()}
+        return result
     request = RunRequest(**task["request"])
     run_dir = Path(task["run_dir"])
     try:
@@ -314,6 +332,17 @@ def run_cell(task: Mapping[str, Any]) -> dict[str, Any]:
                 "error": f"{type(exc).__name__}: {exc}", "summary": None}
     return {"cell_id": task["cell_id"], "status": "ok", "error": "",
             "summary": outcome.summary}
+
+
+def store_files(run_dir: Path, files: Mapping[str, bytes]) -> None:
+    """Write a shipped cell folder (see :func:`run_cell`) into ``run_dir``, each file
+    atomically and ``summary.json`` last, so that its presence still marks a complete folder."""
+    run_dir = Path(run_dir)
+    for name in sorted(files, key=lambda n: n == "summary.json"):
+        path = (run_dir / name).resolve()
+        if run_dir.resolve() not in path.parents:
+            raise ValueError(f"shipped file {name!r} escapes {run_dir}")
+        atomic_write_bytes(path, files[name])
 
 
 def _failed(task: Mapping[str, Any], message: str) -> dict[str, Any]:
@@ -388,7 +417,8 @@ def _run_ray(tasks: Sequence[dict], workers: int, address: str | None,
         started = True
     try:
         remote = ray.remote(num_cpus=1, max_retries=1)(run_cell)
-        by_ref = {remote.remote(task): task for task in tasks}
+        # workers may be other machines: cell folders come back with the result
+        by_ref = {remote.remote({**task, "ship_files": True}): task for task in tasks}
         waiting = list(by_ref)
         try:
             while waiting:
@@ -397,7 +427,8 @@ def _run_ray(tasks: Sequence[dict], workers: int, address: str | None,
                     task = by_ref.pop(ref)
                     try:
                         result = ray.get(ref)
-                    except Exception as exc:  # worker died, node lost, ...
+                        store_files(Path(task["run_dir"]), result.pop("files", {}))
+                    except Exception as exc:  # worker died, node lost, disk full, ...
                         result = _failed(task, f"ray task failed: {type(exc).__name__}: "
                                                f"{str(exc).splitlines()[0] if str(exc) else ''}")
                     on_result(result)
