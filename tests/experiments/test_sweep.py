@@ -70,6 +70,28 @@ def test_spec_shape_and_cells(tmp_path):
     assert len({c.cell_id for c in cells}) == 4
 
 
+def test_cases_are_named_override_sets_with_their_own_column(tmp_path):
+    spec, cells = load_spec(write(tmp_path, TINY + """
+[set]
+kp = 120
+[cases.stiff]
+kp = 200
+[cases.damped]
+kd = 30
+"""))
+    assert spec.columns == ("case", "payload.mass")
+    assert list(spec.cases) == ["stiff", "damped"] and len(cells) == 8
+    assert [c.grid["case"] for c in cells[::2]] == ["stiff"] * 2 + ["damped"] * 2
+    stiff, damped = cells[0].request, cells[4].request
+    assert stiff.overrides == {"kp": "200", "payload.mass": "0"}  # the case wins over [set]
+    assert damped.overrides == {"kp": "120", "kd": "30", "payload.mass": "0"}
+    out = tmp_path / "s"
+    result = run_sweep(spec, out, executor="serial", quiet=True, stream=sys.stderr)
+    header, rows, _ = read_table(result.table)
+    assert header[4:6] == ["case", "payload.mass"]
+    assert [r["case"] for r in rows] == [c.grid["case"] for c in cells]
+
+
 def test_unquoted_dotted_keys_and_list_values(tmp_path):
     spec, cells = load_spec(write(tmp_path, """
 robot = "arm"
@@ -104,6 +126,11 @@ payload.mass = [1, 2]
         ('robot = "arm"\nduration = -2\n', "duration must be a positive number"),
         ('robot = "arm"\nname = "a b"\n', "name must be"),
         ('robot = "arm"\n[grid\n', "bad TOML"),
+        ('robot = "arm"\ncases = 3\n', "cases must be [cases.NAME] tables"),
+        ('robot = "arm"\n[cases."a b"]\nkp = 1\n', "case name must be"),
+        ('robot = "arm"\n[cases.x]\nkpp = 1\n', "unknown key 'kpp'"),
+        ('robot = "arm"\n[cases.x]\nkp = 1\n[grid]\nkp = [1, 2]\n', "in both [cases.x] and [grid]"),
+        ('robot = "arm"\n[cases.x]\nkp = 1\n[cases.y]\nkp = 1\n', "are the same run"),
     ],
 )
 def test_bad_specs_raise_one_clear_error(tmp_path, text, fragment):

@@ -15,6 +15,16 @@ A spec names a robot, controllers, optional scenarios, seeds, a duration and a `
     [grid]
     "payload.mass" = [0, 4, 8, 12, 16, 20]
 
+Distinct perturbations that are not a product (held-out tests) are ``[cases.NAME]`` tables of
+``--set`` keys, crossed with scenarios, grid, controllers and seeds; the table gets a ``case``
+column (before the grid keys)::
+
+    [cases.femurs3x]
+    "mass_scale.left_femur" = 3
+    "mass_scale.right_femur" = 3
+    [cases."friction0.5"]               # quote a name with a dot (TOML would nest it)
+    friction = 0.5
+
 The whole spec is validated before anything runs: every cell's config is resolved exactly as
 ``resadapt run`` would, and any bad key or value is one ConfigError naming it.
 
@@ -60,7 +70,7 @@ from resadapt.experiments.run import RunRequest, execute, resolve, save_run
 from resadapt.experiments.table import ResultsTable
 
 SPEC_KEYS = ("name", "description", "robot", "controllers", "scenarios", "seeds", "duration",
-             "address", "set", "grid")
+             "address", "set", "grid", "cases")
 TIMING_COLUMNS = ("wall_s", "realtime_factor", "control_step_us_median", "control_step_us_p99")
 MANIFEST = "sweep.json"
 TABLE = "results.csv"
@@ -142,39 +152,48 @@ class SweepSpec:
     address: str | None = None
     description: str = ""
     source: str = ""  # where the spec came from, for error messages
+    cases: dict[str, dict[str, str]] = field(default_factory=dict)  # name -> --set overrides
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The table's per-cell setting columns: ``case`` (if any cases), then the grid keys."""
+        return (("case",) if self.cases else ()) + tuple(self.grid)
 
     def cells(self) -> list[Cell]:
-        """Every cell, in spec order (scenario, grid point, controller, seed), each resolved.
+        """Every cell, in spec order (scenario, case, grid point, controller, seed), resolved.
 
         Raises SweepSpecError on the first cell that does not resolve, naming the problem.
         """
         keys = list(self.grid)
         out: list[Cell] = []
         seen: dict[str, int] = {}
-        for scenario in self.scenarios:
-            for point in itertools.product(*(self.grid[k] for k in keys)):
-                grid = dict(zip(keys, point, strict=False))
-                overrides = {**self.fixed, **grid}
-                for controller in self.controllers:
-                    for seed in self.seeds:
-                        request = RunRequest(self.robot, controller, scenario, overrides,
-                                             self.duration_s, seed)
-                        try:
-                            _, sc, _, duration = resolve(request)
-                        except ResadaptError as exc:
-                            where = ", ".join(f"{k}={v}" for k, v in grid.items())
-                            at = f" (grid point {where})" if where else ""
-                            raise SweepSpecError(f"{self.source}: {exc}{at}") from None
-                        request = RunRequest(self.robot, controller, sc.name, dict(overrides),
-                                             duration, seed)
-                        cid = cell_id(self.robot, controller, sc.name, overrides, seed, duration)
-                        if cid in seen:
-                            raise SweepSpecError(
-                                f"{self.source}: cells {seen[cid]} and {len(out)} are the same run "
-                                "(a value repeated in seeds, scenarios or [grid])"
-                            )
-                        seen[cid] = len(out)
-                        out.append(Cell(len(out), cid, request, grid))
+        cases = list(self.cases.items()) or [(None, {})]
+        points = list(itertools.product(*(self.grid[k] for k in keys)))
+        for scenario, (case, case_sets), point in itertools.product(self.scenarios, cases,
+                                                                     points):
+            swept = dict(zip(keys, point, strict=True))
+            grid = ({"case": case} if case is not None else {}) | swept
+            overrides = {**self.fixed, **case_sets, **swept}
+            for controller in self.controllers:
+                for seed in self.seeds:
+                    request = RunRequest(self.robot, controller, scenario, overrides,
+                                         self.duration_s, seed)
+                    try:
+                        _, sc, _, duration = resolve(request)
+                    except ResadaptError as exc:
+                        where = ", ".join(f"{k}={v}" for k, v in grid.items())
+                        at = f" (grid point {where})" if where else ""
+                        raise SweepSpecError(f"{self.source}: {exc}{at}") from None
+                    request = RunRequest(self.robot, controller, sc.name, dict(overrides),
+                                         duration, seed)
+                    cid = cell_id(self.robot, controller, sc.name, overrides, seed, duration)
+                    if cid in seen:
+                        raise SweepSpecError(
+                            f"{self.source}: cells {seen[cid]} and {len(out)} are the same run "
+                            "(a value repeated in seeds, scenarios, [grid] or [cases])"
+                        )
+                    seen[cid] = len(out)
+                    out.append(Cell(len(out), cid, request, grid))
         return out
 
 
@@ -287,9 +306,28 @@ def parse_spec(raw: Mapping[str, Any], source: str = "sweep spec") -> SweepSpec:
             except ConfigError:
                 raise SweepSpecError(f"{src}: bad [grid] value {value!r} for {key}") from None
         grid[key] = tuple(texts)
+    cases_raw = raw.get("cases", {})
+    if not isinstance(cases_raw, dict) or not all(isinstance(v, dict) for v in cases_raw.values()):
+        raise SweepSpecError(f"{src}: cases must be [cases.NAME] tables of --set keys")
+    cases: dict[str, dict[str, str]] = {}
+    for case, sets in cases_raw.items():
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.+-]*", case):
+            raise SweepSpecError(f"{src}: case name must be letters, digits, '_', '.', '+' or "
+                                 f"'-', got {case!r}")
+        cases[case] = {}
+        for key, value in _flatten(sets).items():
+            if key in grid:
+                raise SweepSpecError(f"{src}: {key} is in both [cases.{case}] and [grid]")
+            try:
+                cases[case][key] = set_text(value)
+            except ConfigError:
+                raise SweepSpecError(f"{src}: bad [cases.{case}] value {value!r} for {key}"
+                                     ) from None
+    if cases and "case" in grid:
+        raise SweepSpecError(f"{src}: [grid] key 'case' clashes with the [cases] column")
     return SweepSpec(robot=robot, name=name, controllers=controllers, scenarios=scenarios,
                      seeds=tuple(seeds), duration_s=duration, fixed=fixed, grid=grid,
-                     address=address, description=str(description), source=src)
+                     address=address, description=str(description), source=src, cases=cases)
 
 
 def load_spec(path: Path) -> tuple[SweepSpec, list[Cell]]:
@@ -445,7 +483,7 @@ def _run_ray(tasks: Sequence[dict], workers: int, address: str | None,
 
 
 def table_header(spec: SweepSpec, metric_names: Sequence[str]) -> list[str]:
-    return ["cell_id", "robot", "controller", "scenario", *spec.grid, "seed", "duration_s",
+    return ["cell_id", "robot", "controller", "scenario", *spec.columns, "seed", "duration_s",
             "status", "error", "survived_s", "fell", "fall_reason", *metric_names,
             "qp_failures", "rejected_samples", *TIMING_COLUMNS, "run_dir"]
 
@@ -478,7 +516,7 @@ def _manifest(spec: SweepSpec, cells: Sequence[Cell], metric_names: Sequence[str
         "description": spec.description,
         "robot": spec.robot,
         "controllers": list(spec.controllers),
-        "grid_keys": list(spec.grid),
+        "grid_keys": list(spec.columns),
         "metric_names": list(metric_names),
         "spec": {k: v for k, v in asdict(spec).items() if k != "source"},
         "cells": [
