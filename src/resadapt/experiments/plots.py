@@ -161,6 +161,7 @@ def plot_comparison(out_dir: Path, runs: Sequence[tuple[str, dict, dict]],
     fig, axes = plt.subplots(len(panels), 1, figsize=(8, 1.8 * len(panels) + 0.6), sharex=True)
     axes = np.atleast_1d(axes)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    longest = max(range(len(runs)), key=lambda k: len(runs[k][1]["t"]))  # its command is drawn
     for k, (label, series, summary) in enumerate(runs):
         color = colors[k % len(colors)]
         t = series["t"]
@@ -171,7 +172,7 @@ def plot_comparison(out_dir: Path, runs: Sequence[tuple[str, dict, dict]],
                     continue
                 y = _reduced(series[name], panel.reduce)
                 if name.endswith("_cmd"):
-                    if k == 0:
+                    if k == longest:
                         ax.plot(t, y, "k--", lw=0.8, label="command")
                     continue
                 style = ("-", ":", "-.", "--")[measured.index(name) % 4]

@@ -20,7 +20,8 @@ def plot_comparison(series_by_label: dict[str, dict[str, np.ndarray]], path) -> 
 
     fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     ax_v, ax_h, ax_tau, ax_m = axes
-    first = next(iter(series_by_label.values()), None)
+    # the command from the longest run (a run that fell stops early)
+    first = max(series_by_label.values(), key=lambda s: len(s["t"]), default=None)
     for label, s in series_by_label.items():
         t = s["t"]
         (line,) = ax_v.plot(t, s["vx"], lw=1, label=label)
