@@ -49,3 +49,14 @@ def test_same_seed_same_summary():
     a, b = execute(req).summary, execute(req).summary
     a.pop("timing"), b.pop("timing")
     assert a == b
+
+
+@pytest.mark.parametrize("value", ["1", "2.5", "nan"])
+def test_gain_ratio_at_or_above_the_nominal_gains_own_is_refused(value):
+    from resadapt.errors import ConfigError
+    from resadapt.experiments.config import apply_overrides
+    from resadapt.robots.arm.scenarios import default_config
+
+    with pytest.raises(ConfigError, match="min_gain_ratio"):
+        apply_overrides(default_config(), {"min_gain_ratio": value})
+    apply_overrides(default_config(), {"min_gain_ratio": "-inf"})  # off

@@ -50,6 +50,12 @@ class ArmConfig:
         metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
     )
 
+    @staticmethod
+    def validate_min_gain_ratio(value: float, key: str) -> None:
+        if not (value < 1.0):  # also refuses NaN; the nominal gain itself has ratio 1
+            raise ConfigError(f"bad value {value!r} for {key}; expected a number below 1 "
+                              "(the nominal gain's own ratio), or -inf to turn the check off")
+
 
 
 def default_config() -> ArmConfig:
