@@ -20,7 +20,9 @@ class LearnerConfig:
     ridge: float = field(default=1e-3, metadata={"help": "ridge strength on the weight"})
     regularize_bias: bool = field(default=False, metadata={"help": "also shrink the bias"})
     min_samples: int = field(
-        default=0, metadata={"help": "samples before the residual is used; 0 = min(window, 100)"}
+        default=0,
+        metadata={"help": "samples before the residual is used; 0 = min(window, 100) "
+                          "(window), m + 1 (rls)"},
     )
     forgetting: float = field(default=0.99, metadata={"help": "RLS forgetting factor"})
     backend: Literal["auto", "numba", "numpy"] = field(
