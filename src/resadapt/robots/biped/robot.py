@@ -110,6 +110,11 @@ class BipedRobot(SampleAccounting):
             )
             self._accel = self._new_accel()
         self._substeps = max(1, round(C.CONTROL_PERIOD_S / C.PHYSICS_TIMESTEP_S))
+        self.pusher = None  # an external shove on the torso (``push.*``), unknown to the model
+        if config.push.enabled:
+            from resadapt.sim.push import Pusher
+
+            self.pusher = Pusher(config.push, self.model, "torso")
         m = self.model
         self._floor = m.geom("floor").id
         self._foot_geom = (m.geom("right_foot").id, m.geom("left_foot").id)
@@ -335,6 +340,7 @@ class BipedRobot(SampleAccounting):
             "qp_found": float(self._found),
             "model_fallback": float(self._model_fallback),
             "step_offset": self.speed.offset_rad,
+            "push_force": self.pusher.force[0] if self.pusher is not None else 0.0,
         }
 
     def advance(self) -> None:
@@ -345,6 +351,8 @@ class BipedRobot(SampleAccounting):
         :meth:`control`, so the learning sample that straddles it is skipped.
         """
         for _ in range(self._substeps):
+            if self.pusher is not None:
+                self.pusher.apply(self.data)
             mujoco.mj_step(self.model, self.data)
             self._check_ground_contacts()
             if self._fall is not None:

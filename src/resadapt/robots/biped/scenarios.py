@@ -14,6 +14,7 @@ from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
 from resadapt.robots.spec import Scenario
 from resadapt.sim.faults import FaultConfig
+from resadapt.sim.push import PushConfig
 
 
 def _positive(value: float, key: str) -> None:
@@ -155,6 +156,7 @@ class BipedConfig:
     speed: SpeedConfig = field(default_factory=SpeedConfig)
     learner: LearnerConfig = field(default_factory=_biped_learner)
     faults: FaultConfig = field(default_factory=FaultConfig)
+    push: PushConfig = field(default_factory=PushConfig)
     profile: bool = field(
         default=False,
         metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},

@@ -14,6 +14,7 @@ from typing import Literal
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
 from resadapt.sim.faults import FaultConfig
+from resadapt.sim.push import PushConfig
 
 from .constants import TORQUE_LIMIT_NM
 
@@ -163,6 +164,7 @@ class QuadrupedConfig:
     gait: GaitConfig = field(default_factory=GaitConfig)
     learner: LearnerConfig = field(default_factory=lambda: LearnerConfig(ridge=DEFAULT_RIDGE))
     faults: FaultConfig = field(default_factory=FaultConfig)
+    push: PushConfig = field(default_factory=PushConfig)
     profile: bool = field(
         default=False,
         metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},

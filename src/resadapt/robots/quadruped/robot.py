@@ -61,6 +61,11 @@ class QuadrupedRobot(SampleAccounting):
         self.trunk_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
         self.payload_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
         self.trunk_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "trunk")
+        self.pusher = None  # an external shove on the trunk (``push.*``), unknown to the model
+        if config.push.enabled:
+            from resadapt.sim.push import Pusher
+
+            self.pusher = Pusher(config.push, self.model, "trunk")
         self.torque_limit = float(config.torque_limit)
         self.payload_mass = payload_mass_at(config, 0.0)
         set_payload_mass(m, self.payload_id, self.payload_mass)
@@ -174,6 +179,8 @@ class QuadrupedRobot(SampleAccounting):
             self.payload_mass = mass
             set_payload_mass(self.model, self.payload_id, mass)
         for _ in range(self.substeps):
+            if self.pusher is not None:
+                self.pusher.apply(self.data)
             mujoco.mj_step(self.model, self.data)
 
     def fall_reason(self) -> str | None:
@@ -207,7 +214,7 @@ class QuadrupedRobot(SampleAccounting):
             "foot_force": z12.copy(), "contact": np.zeros(4), "pdd_des": np.zeros(6),
             "accel_measured": np.zeros(6), "residual_weight_norm": 0.0,
             "residual_bias_norm": 0.0, "residual_bias": np.zeros(6), "qp_found": 1.0,
-            "model_fallback": 0.0,
+            "model_fallback": 0.0, "push_force": np.zeros(3),
         }
 
     def _fill_record(self, state) -> None:
@@ -235,6 +242,8 @@ class QuadrupedRobot(SampleAccounting):
         rec["pdd_des"] = ctrl.pdd_des
         rec["accel_measured"] = ctrl.last_accel
         rec["qp_found"] = 1.0 if ctrl.qp.last_found else 0.0
+        if self.pusher is not None:
+            rec["push_force"] = self.pusher.force
         if self.residual is not None:
             w, b = ctrl._residual_params()  # views: no copies on the hot path
             rec["residual_weight_norm"] = float(np.sqrt((w * w).sum()))
