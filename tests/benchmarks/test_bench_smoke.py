@@ -69,3 +69,17 @@ def test_targets_and_machine_are_reported(report):
     for name, target in report["targets"].items():
         assert target["met"] in (True, False, None), name
         assert _positive(target["value"]), name
+
+
+def test_sweep_scaling_script_reports_a_ratio_and_equal_tables():
+    """benchmarks/sweep_scaling.py --quick: 1 vs 2 workers on the same sweep (no timing bound)."""
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "sweep_scaling.py"
+    proc = subprocess.run([sys.executable, str(script), "--quick", "--workers", "2"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["tables_agree"] is True and result["cells"] == 4
+    assert _positive(result["speedup"]) and _positive(result["wall_s_1_worker"])
+    assert result["efficiency"] == pytest.approx(result["speedup"] / 2, abs=1e-3)
