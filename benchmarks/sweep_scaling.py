@@ -1,13 +1,14 @@
 """Do sweeps scale with workers? (SPEC 6) The same sweep with 1 and with N workers, in one run.
 
-    python benchmarks/sweep_scaling.py [--workers N] [--executor local|ray] [--cells K]
-                                       [--duration S] [--quick]
+    python benchmarks/sweep_scaling.py [--workers N] [--executor local|ray]
+        [--cells K] [--duration S] [--quick]
 
-Runs a quadruped payload sweep of K cells (default 16, each a 10 s trot as in
-experiments/quadruped_payload.toml; ``--quick``: 4 cells of 1 s) once with one worker and once
-with N (default: the core count), each into a fresh folder, and prints one JSON line: the wall time of each, ``speedup`` = wall(1) / wall(N) and
-``efficiency`` = speedup / N (1 = perfect), plus whether both tables agree (timing columns
-aside). The ratio is the figure: both sides run on the same machine within seconds.
+Runs a residual-controller quadruped sweep over K payloads from 0 to 12 kg (default 16
+cells, each a 10 s trot, the cell length of experiments/quadruped_payload.toml; ``--quick``:
+4 cells of 1 s) once with one worker and once with N (default: the core count), each into a
+fresh folder, and prints one JSON line: the wall time of each, ``speedup`` = wall(1) / wall(N)
+and ``efficiency`` = speedup / N (1 = perfect), plus whether both tables agree (timing
+columns aside). The ratio is the figure: both sides run on the same machine within seconds.
 """
 
 from __future__ import annotations
@@ -32,10 +33,11 @@ def spec_for(cells: int, duration_s: float):
 
 
 def timed_sweep(spec, out: Path, executor: str, workers: int) -> tuple[float, list[dict]]:
-    start = time.perf_counter()
-    result = run_sweep(spec, out, executor=executor, workers=workers, quiet=True,
-                       stream=open(os.devnull, "w"))
-    wall = time.perf_counter() - start
+    with open(os.devnull, "w") as quiet:
+        start = time.perf_counter()
+        result = run_sweep(spec, out, executor=executor, workers=workers, quiet=True,
+                           stream=quiet)
+        wall = time.perf_counter() - start
     _, rows, _ = read_table(result.table)
     return wall, [{k: v for k, v in r.items() if k not in (*TIMING_COLUMNS, "run_dir")}
                   for r in rows]

@@ -131,6 +131,10 @@ payload.mass = [1, 2]
         ('robot = "arm"\n[cases.x]\nkpp = 1\n', "unknown key 'kpp'"),
         ('robot = "arm"\n[cases.x]\nkp = 1\n[grid]\nkp = [1, 2]\n', "in both [cases.x] and [grid]"),
         ('robot = "arm"\n[cases.x]\nkp = 1\n[cases.y]\nkp = 1\n', "are the same run"),
+        ('robot = "arm"\n[cases.x]\nkp = 1\nkd = 2\n[cases.y]\nkd = 2\nkp = 1\n',
+         "are the same run"),  # the same overrides in another order
+        ('robot = "arm"\n[set]\npayload = 1\n[grid]\n"payload.mass" = [1, 2]\n',
+         "in both [set] and [grid]"),  # a group shorthand and its field
     ],
 )
 def test_bad_specs_raise_one_clear_error(tmp_path, text, fragment):
@@ -367,6 +371,42 @@ def test_shipped_cell_folder_is_written_by_the_driver(tmp_path, monkeypatch):
         store_files(tmp_path / "x", {"../evil.txt": b""})
 
 
+def test_ray_executor_ships_folders_and_the_driver_writes_them(tmp_path, monkeypatch):
+    """With a stand-in ``ray`` module: every task asks for shipping, its worker writes nothing
+    at the driver's path (a scratch dir instead), and the driver stores what comes back."""
+    import types
+
+    submitted = []
+
+    class Ref:
+        def __init__(self, value):
+            self.value = value
+
+    def remote(**_options):
+        def wrap(fn):
+            def call(task):
+                submitted.append(task)
+                return Ref(fn(task))
+            return types.SimpleNamespace(remote=call)
+        return wrap
+
+    fake = types.SimpleNamespace(
+        is_initialized=lambda: False, init=lambda **kw: None, shutdown=lambda: None,
+        remote=remote, wait=lambda refs, num_returns=1: (refs[:1], refs[1:]),
+        get=lambda ref: ref.value, cancel=lambda ref, force=False: None)
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    spec, _ = load_spec(write(tmp_path, TINY))
+    result = run_sweep(spec, tmp_path / "s", executor="ray", workers=2, quiet=True,
+                       stream=sys.stderr)
+    assert result.ok == 4 and len(submitted) == 4
+    assert all(t["ship_files"] for t in submitted)
+    _, rows, _ = read_table(result.table)
+    for row in rows:
+        folder = tmp_path / "s" / row["run_dir"]
+        assert {p.name for p in folder.iterdir()} == {"config.json", "series.npz",
+                                                      "summary.json"}
+
+
 def test_shipped_failure_brings_its_traceback(tmp_path):
     _, cells = load_spec(write(tmp_path, TINY))
     request = dataclasses.asdict(cells[0].request)
@@ -395,7 +435,7 @@ def test_ray_cluster_address_gives_the_same_table_and_complete_folders(tmp_path)
         proc = resadapt("sweep", str(spec_path), "--executor", "ray", "--address",
                         f"127.0.0.1:{port}", "--out", str(out), "--quiet", env=env)
         assert proc.returncode == 0, proc.stderr
-    finally:
+    finally:  # note: `ray stop` stops every Ray node started on this machine
         subprocess.run([str(ray_cli), "stop", "--force"], capture_output=True, env=env,
                        timeout=120)
     spec, _ = load_spec(spec_path)

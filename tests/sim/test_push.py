@@ -31,7 +31,7 @@ def test_force_only_inside_the_window_and_the_impulse_arrives():
     assert all(not f.any() for f in off)
     # momentum = impulse: 2 kg gets 10 N x 0.1 s -> 0.5 m/s along x, -0.2 m/s along z
     np.testing.assert_allclose(data.qvel[:3], [0.5, 0.0, -0.2], atol=0.006)
-    assert PushConfig(force=(3.0, 4.0, 0.0), duration=0.2).impulse_ns == pytest.approx(1.0)
+    assert PushConfig(force=(3.0, 4.0, 0.0), duration=0.2).impulse_n_s == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize("key,value", [("push", "1,2"), ("push.duration", "0"),
@@ -51,16 +51,22 @@ def test_group_shorthand_sets_the_force_and_keeps_time_and_duration():
     assert config.push.enabled and not SPEC.default_config().push.enabled
 
 
-@pytest.mark.parametrize("robot,sets,channel", [
-    ("biped", {"push": "80,0,0", "push.time": "0.2"}, lambda f: f),
-    ("quadruped", {"push": "0,30,0", "push.time": "0.2"}, lambda f: f[:, 1]),
+@pytest.mark.parametrize("robot,sets,axis", [
+    ("biped", {"push": "80,0,0", "push.time": "0.2"}, 0),
+    ("quadruped", {"push": "0,30,0", "push.time": "0.2"}, 1),
 ])
-def test_robots_apply_and_record_the_push(robot, sets, channel):
+def test_robots_apply_record_and_feel_the_push(robot, sets, axis):
     from resadapt.robots import get_robot
 
     spec = get_robot(robot)
-    config = apply_overrides(spec.default_config(), sets)
-    result = run_loop(spec.build(config, "nominal", 0), 0.5)
-    t, pushed = result.series["t"], channel(result.series["push_force"])
+    pushed = run_loop(spec.build(apply_overrides(spec.default_config(), sets), "nominal", 0), 0.5)
+    calm = run_loop(spec.build(spec.default_config(), "nominal", 0), 0.5)
+    t, force = pushed.series["t"], pushed.series["push_force"]
     inside = (t >= 0.2 + 0.005) & (t < 0.3 - 0.005)
-    assert np.all(pushed[inside] > 0) and np.all(pushed[(t < 0.19) | (t > 0.31)] == 0)
+    assert force.shape == (len(t), 3)
+    assert np.all(force[inside, axis] > 0) and not force[(t < 0.19) | (t > 0.31)].any()
+    assert not calm.series["push_force"].any()
+    # the body moved: along the push, the pushed run is faster by the end of the push
+    speed = {"biped": "hip_vx", "quadruped": "vy"}[robot]
+    end = np.searchsorted(t, 0.3)
+    assert pushed.series[speed][end] - calm.series[speed][end] > 0.05

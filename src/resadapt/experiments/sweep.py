@@ -166,7 +166,7 @@ class SweepSpec:
         """
         keys = list(self.grid)
         out: list[Cell] = []
-        seen: dict[str, int] = {}
+        seen: dict[tuple, int] = {}  # the run's identity, whatever order its keys were given in
         cases = list(self.cases.items()) or [(None, {})]
         points = list(itertools.product(*(self.grid[k] for k in keys)))
         for scenario, (case, case_sets), point in itertools.product(self.scenarios, cases,
@@ -187,12 +187,13 @@ class SweepSpec:
                     request = RunRequest(self.robot, controller, sc.name, dict(overrides),
                                          duration, seed)
                     cid = cell_id(self.robot, controller, sc.name, overrides, seed, duration)
-                    if cid in seen:
+                    same = (controller, sc.name, seed, duration, tuple(sorted(overrides.items())))
+                    if same in seen:
                         raise SweepSpecError(
-                            f"{self.source}: cells {seen[cid]} and {len(out)} are the same run "
+                            f"{self.source}: cells {seen[same]} and {len(out)} are the same run "
                             "(a value repeated in seeds, scenarios, [grid] or [cases])"
                         )
-                    seen[cid] = len(out)
+                    seen[same] = len(out)
                     out.append(Cell(len(out), cid, request, grid))
         return out
 
@@ -235,6 +236,12 @@ def _str_list(raw: dict, key: str, src: str) -> tuple[str, ...] | None:
     if not (isinstance(value, list) and value and all(isinstance(v, str) for v in value)):
         raise SweepSpecError(f"{src}: {key} must be a non-empty list of names, got {value!r}")
     return tuple(value)
+
+
+def _overlap(a: str, b: str) -> bool:
+    """Do two --set keys touch the same setting (equal, or one a group of the other:
+    ``push`` and ``push.force``)?"""
+    return a == b or a.startswith(b + ".") or b.startswith(a + ".")
 
 
 def parse_spec(raw: Mapping[str, Any], source: str = "sweep spec") -> SweepSpec:
@@ -295,7 +302,7 @@ def parse_spec(raw: Mapping[str, Any], source: str = "sweep spec") -> SweepSpec:
         if not isinstance(values, list) or not values:
             raise SweepSpecError(f"{src}: [grid] {key} must be a non-empty list of values, "
                                  f"got {values!r}")
-        if key in fixed:
+        if any(_overlap(key, k) for k in fixed):
             raise SweepSpecError(f"{src}: {key} is in both [set] and [grid]")
         if key in reserved:
             raise SweepSpecError(f"{src}: [grid] key {key!r} clashes with a results column")
@@ -316,7 +323,7 @@ def parse_spec(raw: Mapping[str, Any], source: str = "sweep spec") -> SweepSpec:
                                  f"'-', got {case!r}")
         cases[case] = {}
         for key, value in _flatten(sets).items():
-            if key in grid:
+            if any(_overlap(key, k) for k in grid):
                 raise SweepSpecError(f"{src}: {key} is in both [cases.{case}] and [grid]")
             try:
                 cases[case][key] = set_text(value)
@@ -372,9 +379,15 @@ def run_cell(task: Mapping[str, Any]) -> dict[str, Any]:
             "summary": outcome.summary}
 
 
+def _first_line(exc: BaseException) -> str:
+    text = str(exc)
+    return f"{type(exc).__name__}: {text.splitlines()[0] if text else ''}"
+
+
 def store_files(run_dir: Path, files: Mapping[str, bytes]) -> None:
     """Write a shipped cell folder (see :func:`run_cell`) into ``run_dir``, each file
-    atomically and ``summary.json`` last, so that its presence still marks a complete folder."""
+    atomically and ``summary.json`` last, so that its presence still marks a complete folder.
+    Files already in ``run_dir`` and not shipped are left alone (as the local executor does)."""
     run_dir = Path(run_dir)
     for name in sorted(files, key=lambda n: n == "summary.json"):
         path = (run_dir / name).resolve()
@@ -465,10 +478,14 @@ def _run_ray(tasks: Sequence[dict], workers: int, address: str | None,
                     task = by_ref.pop(ref)
                     try:
                         result = ray.get(ref)
-                        store_files(Path(task["run_dir"]), result.pop("files", {}))
-                    except Exception as exc:  # worker died, node lost, disk full, ...
-                        result = _failed(task, f"ray task failed: {type(exc).__name__}: "
-                                               f"{str(exc).splitlines()[0] if str(exc) else ''}")
+                    except Exception as exc:  # worker died, node lost, ...
+                        result = _failed(task, f"ray task failed: {_first_line(exc)}")
+                    else:
+                        try:
+                            store_files(Path(task["run_dir"]), result.pop("files", {}))
+                        except (OSError, ValueError) as exc:  # disk full, bad path, ...
+                            result = _failed(task, "writing the cell folder failed: "
+                                                   f"{_first_line(exc)}")
                     on_result(result)
         except BaseException:
             for ref in waiting:

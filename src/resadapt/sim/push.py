@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from resadapt.errors import ConfigError
+from resadapt.errors import ConfigError, UnknownChoiceError
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class PushConfig:
         return any(f != 0.0 for f in self.force)
 
     @property
-    def impulse_ns(self) -> float:
+    def impulse_n_s(self) -> float:
         """|force| x duration [N s]."""
         return float(np.linalg.norm(self.force)) * self.duration
 
@@ -64,7 +64,8 @@ class Pusher:
         self.config = config
         self.body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
         if self.body_id < 0:
-            raise ValueError(f"no body {body!r} to push")
+            names = [model.body(i).name for i in range(1, model.nbody)]
+            raise UnknownChoiceError("body to push", body, names)
         self._on = np.array(config.force, dtype=float)
         self.force = np.zeros(3)
 

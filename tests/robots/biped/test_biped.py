@@ -382,7 +382,7 @@ def test_rigid_impact_depends_on_mass_ratios_only():
     np.testing.assert_allclose(f_doubled, 2.0 * f_base, rtol=1e-9)
     heavy_torso, _ = impact(torso=4.0)
     assert np.abs(heavy_torso - base).max() > 0.05
-    np.testing.assert_array_equal(swap_legs(swap_legs(base)), base)
+    np.testing.assert_array_equal(swap_legs(np.arange(7)), [0, 1, 2, 5, 6, 3, 4])
 
 
 def test_fall_is_reported_and_stops_the_loop():

@@ -57,7 +57,6 @@ class ArmConfig:
                               "(the nominal gain's own ratio), or -inf to turn the check off")
 
 
-
 def default_config() -> ArmConfig:
     return ArmConfig()
 

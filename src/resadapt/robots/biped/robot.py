@@ -53,6 +53,7 @@ from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.robots.biped.speed import OverspeedLimiter
 from resadapt.robots.biped.stance_residual import StanceResidual
 from resadapt.sim.faults import SampleAccounting
+from resadapt.sim.push import Pusher
 
 MIN_HIP_HEIGHT_M = 0.5
 MAX_TORSO_PITCH_RAD = 0.8
@@ -110,10 +111,9 @@ class BipedRobot(SampleAccounting):
             )
             self._accel = self._new_accel()
         self._substeps = max(1, round(C.CONTROL_PERIOD_S / C.PHYSICS_TIMESTEP_S))
+        self._zero3 = np.zeros(3)
         self.pusher = None  # an external shove on the torso (``push.*``), unknown to the model
         if config.push.enabled:
-            from resadapt.sim.push import Pusher
-
             self.pusher = Pusher(config.push, self.model, "torso")
         m = self.model
         self._floor = m.geom("floor").id
@@ -340,7 +340,7 @@ class BipedRobot(SampleAccounting):
             "qp_found": float(self._found),
             "model_fallback": float(self._model_fallback),
             "step_offset": self.speed.offset_rad,
-            "push_force": self.pusher.force[0] if self.pusher is not None else 0.0,
+            "push_force": self.pusher.force if self.pusher is not None else self._zero3,
         }
 
     def advance(self) -> None:

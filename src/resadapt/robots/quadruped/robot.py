@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from resadapt.sim.faults import SampleAccounting
+from resadapt.sim.push import Pusher
 
 from .config import QuadrupedConfig
 from .constants import FOOT_RADIUS_M, TORQUE_LIMIT_NM
@@ -63,8 +64,6 @@ class QuadrupedRobot(SampleAccounting):
         self.trunk_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "trunk")
         self.pusher = None  # an external shove on the trunk (``push.*``), unknown to the model
         if config.push.enabled:
-            from resadapt.sim.push import Pusher
-
             self.pusher = Pusher(config.push, self.model, "trunk")
         self.torque_limit = float(config.torque_limit)
         self.payload_mass = payload_mass_at(config, 0.0)
