@@ -187,3 +187,17 @@ def test_cli_report_on_a_truncated_folder_exits_2_with_one_line(run_dir):
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr
     assert "Traceback" not in proc.stderr and "series.npz" in lines[0]
     assert json.loads((run_dir / "summary.json").read_text())["robot"] == "arm"  # untouched
+
+
+def test_written_files_are_readable_by_others_like_open_would_make_them(tmp_path):
+    """mkstemp's 0600 would hide results from collaborators on a shared disk."""
+    import os
+    import stat
+
+    from resadapt.experiments.artifacts import FILE_MODE, write_json
+
+    path = tmp_path / "summary.json"
+    write_json(path, {"a": 1})
+    plain = tmp_path / "plain.txt"
+    plain.write_text("x")  # what open() gives under this process's umask
+    assert stat.S_IMODE(os.stat(path).st_mode) == stat.S_IMODE(os.stat(plain).st_mode) == FILE_MODE

@@ -14,6 +14,16 @@ import numpy as np
 from resadapt.errors import ResadaptError
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)  # read the process umask (set it back at once)
+    os.umask(mask)
+    return mask
+
+
+# mkstemp creates files 0600; results are for others to read too: the mode open() would give
+FILE_MODE = 0o666 & ~_umask()
+
+
 class RunFolderError(ResadaptError, ValueError):
     """A run folder that is missing, partial or corrupt."""
 
@@ -62,6 +72,7 @@ def atomic_write_bytes(path: Path, payload: bytes) -> None:
             fh.write(payload)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
