@@ -6,9 +6,30 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from resadapt.errors import UnknownChoiceError
+from resadapt.errors import ConfigError, UnknownChoiceError
 
 CONTROLLERS = ("nominal", "residual")
+
+
+def validate_min_gain_ratio(value: float, key: str) -> None:
+    """The robots' gain check (``min_gain_ratio``): below 1, the nominal gain's own ratio, or
+    -inf (off). Use as ``validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)``."""
+    if not (value < 1.0):  # also refuses NaN
+        raise ConfigError(f"bad value {value!r} for {key}; expected a number below 1 "
+                          "(the nominal gain's own ratio), or -inf to turn the check off")
+
+
+def imported_later(module: str, name: str) -> Callable[..., Any]:
+    """A function that imports ``module.name`` on its first call (e.g. a plotter: matplotlib
+    is loaded only when something is drawn)."""
+    def call(*args, **kwargs):
+        import importlib
+
+        return getattr(importlib.import_module(module), name)(*args, **kwargs)
+
+    call.__name__ = name
+    call.__qualname__ = f"{module}.{name}"
+    return call
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
-from resadapt.robots.spec import Scenario
+from resadapt.robots.spec import Scenario, validate_min_gain_ratio
 from resadapt.sim.faults import FaultConfig
 
 
@@ -50,11 +50,7 @@ class ArmConfig:
         metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
     )
 
-    @staticmethod
-    def validate_min_gain_ratio(value: float, key: str) -> None:
-        if not (value < 1.0):  # also refuses NaN; the nominal gain itself has ratio 1
-            raise ConfigError(f"bad value {value!r} for {key}; expected a number below 1 "
-                              "(the nominal gain's own ratio), or -inf to turn the check off")
+    validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)
 
 
 def default_config() -> ArmConfig:

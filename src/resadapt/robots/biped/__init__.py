@@ -2,14 +2,7 @@
 
 from resadapt.robots.biped.robot import build
 from resadapt.robots.biped.scenarios import SCENARIOS, default_config
-from resadapt.robots.spec import RobotSpec
-
-
-def _paper_figure(series_by_label, path):
-    from resadapt.robots.biped.plots import plot_comparison  # matplotlib only when drawing
-
-    return plot_comparison(series_by_label, path)
-
+from resadapt.robots.spec import RobotSpec, imported_later
 
 SPEC = RobotSpec(
     name="biped",
@@ -21,5 +14,5 @@ SPEC = RobotSpec(
     build=build,
     metric_names=("steps", "rms_output_error", "rms_torque", "peak_torque",
                   "mean_forward_speed", "model_fallback_fraction"),
-    paper_figure=_paper_figure,
+    paper_figure=imported_later("resadapt.robots.biped.plots", "plot_comparison"),
 )

@@ -12,7 +12,7 @@ from typing import Literal
 
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
-from resadapt.robots.spec import Scenario
+from resadapt.robots.spec import Scenario, validate_min_gain_ratio
 from resadapt.sim.faults import FaultConfig
 from resadapt.sim.push import PushConfig
 
@@ -169,11 +169,7 @@ class BipedConfig:
         if not value > 0.0:
             raise ConfigError(f"bad value {value!r} for {key}; expected > 0 N m (inf allowed)")
 
-    @staticmethod
-    def validate_min_gain_ratio(value: float, key: str) -> None:
-        if not (value < 1.0):  # also refuses NaN; the nominal gain itself has ratio 1
-            raise ConfigError(f"bad value {value!r} for {key}; expected a number below 1 "
-                              "(the nominal gain's own ratio), or -inf to turn the check off")
+    validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)
 
     @staticmethod
     def validate_impact_skip_steps(value: int, key: str) -> None:

@@ -3,14 +3,7 @@
 from resadapt.robots.quadruped.config import default_config
 from resadapt.robots.quadruped.robot import METRIC_NAMES, build
 from resadapt.robots.quadruped.scenarios import SCENARIOS
-from resadapt.robots.spec import RobotSpec
-
-
-def _paper_figure(series_by_label, path):
-    from resadapt.robots.quadruped.plots import plot_comparison  # matplotlib only when drawing
-
-    return plot_comparison(series_by_label, path)
-
+from resadapt.robots.spec import RobotSpec, imported_later
 
 SPEC = RobotSpec(
     name="quadruped",
@@ -21,5 +14,5 @@ SPEC = RobotSpec(
     default_duration_s=10.0,
     build=build,
     metric_names=METRIC_NAMES,
-    paper_figure=_paper_figure,
+    paper_figure=imported_later("resadapt.robots.quadruped.plots", "plot_comparison"),
 )

@@ -13,6 +13,7 @@ from typing import Literal
 
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
+from resadapt.robots.spec import validate_min_gain_ratio
 from resadapt.sim.faults import FaultConfig
 from resadapt.sim.push import PushConfig
 
@@ -175,11 +176,7 @@ class QuadrupedConfig:
         if len(value) != 6 or not all(v > 0 and math.isfinite(v) for v in value):
             raise ConfigError(f"bad value for {key}: needs 6 finite numbers > 0")
 
-    @staticmethod
-    def validate_min_gain_ratio(value, key):
-        if not (value < 1.0):  # also refuses NaN; the nominal gain itself has ratio 1
-            raise ConfigError(f"bad value {value!r} for {key}; expected a number below 1 "
-                              "(the nominal gain's own ratio), or -inf to turn the check off")
+    validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)
 
     @staticmethod
     def validate_substeps(value, key):
