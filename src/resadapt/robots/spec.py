@@ -33,6 +33,41 @@ def imported_later(module: str, name: str) -> Callable[..., Any]:
 
 
 @dataclass(frozen=True)
+class Panel:
+    """One axis of a run's time-series figure: ``channels`` plotted against time.
+
+    ``reduce`` says how a multi-dimensional channel becomes one line when runs are overlaid:
+    ``norm``, ``maxabs`` or ``first`` (its first component).
+    """
+
+    label: str
+    channels: tuple[str, ...]
+    unit: str
+    reduce: str = "norm"
+
+
+@dataclass(frozen=True)
+class TableColumn:
+    """One metric column of a printed summary table: title, metric key, unit."""
+
+    title: str
+    key: str
+    unit: str
+
+
+@dataclass(frozen=True)
+class Camera:
+    """How videos frame the robot: follow ``body`` (or look at ``lookat`` [m] when ``body`` is
+    None) from ``distance`` [m] at ``azimuth`` / ``elevation`` [deg]."""
+
+    body: str | None
+    distance: float
+    azimuth: float
+    elevation: float
+    lookat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A named plant/command setting: overrides applied on top of the robot's default config."""
 
@@ -62,6 +97,19 @@ class RobotSpec:
     build: Callable[[Any, str, int], Any]
     metric_names: tuple[str, ...] = ()
     paper_figure: Callable[[Mapping[str, Mapping[str, Any]], Any], Any] | None = None
+    controllers: tuple[str, ...] = CONTROLLERS
+    panels: tuple[Panel, ...] = ()
+    table_columns: tuple[TableColumn, ...] = ()
+    units: Mapping[str, str] = field(default_factory=dict)
+    camera: Camera = Camera(body=None, distance=2.5, azimuth=120.0, elevation=-15.0)
+    bench_scenario: str | None = None
+    verdict: str = "walked"
+
+    def check_controller(self, controller: str) -> str:
+        """``controller`` if this robot has it; else UnknownChoiceError naming the valid ones."""
+        if controller not in self.controllers:
+            raise UnknownChoiceError(f"{self.name} controller", controller, self.controllers)
+        return controller
 
     def scenario(self, name: str | None) -> Scenario:
         name = name or self.default_scenario
