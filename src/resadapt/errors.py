@@ -1,4 +1,8 @@
-"""The project's own exceptions: misuse raises these, runtime failure is data (STYLE habit 2)."""
+"""The project's own exceptions: misuse raises these, runtime failure is data.
+
+A wrong name or value is a caller's mistake, so it stops the run with a message naming the bad
+value and the valid ones; a QP that fails inside the loop is not, and is counted instead.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Frozen-dataclass configs with dotted-key overrides (STYLE habit 7).
+"""Frozen-dataclass configs with dotted-key overrides.
 
 A robot's config is a tree of frozen dataclasses.
 ``apply_overrides(config, {"payload.mass": "10"})`` returns a new config with that leaf
@@ -144,13 +144,6 @@ def leaf_keys(config: Any, prefix: str = "") -> Iterator[tuple[str, Any, str]]:
             yield from leaf_keys(value, key + ".")
         else:
             yield key, value, f.metadata.get("help", "")
-
-
-def get_key(config: Any, key: str) -> Any:
-    node = config
-    for part in key.split("."):
-        node = getattr(node, part)
-    return node
 
 
 def _set(node: Any, parts: list[str], text: Any, full_key: str, valid: list[str]) -> Any:
