@@ -111,7 +111,7 @@ payload.mass = [1, 2]
         ('robot = "arm"\ncontroler = ["nominal"]\n', "unknown key 'controler'; valid:"),
         ('robot = "dog"\n', "unknown robot 'dog'; valid: arm, biped, quadruped"),
         ('controllers = ["nominal"]\n', "robot is required"),
-        ('robot = "arm"\ncontrollers = ["magic"]\n', "unknown controller 'magic'"),
+        ('robot = "arm"\ncontrollers = ["magic"]\n', "unknown arm controller 'magic'; valid: nominal, residual"),
         ('robot = "arm"\nscenarios = ["moon"]\n', "unknown arm scenario 'moon'"),
         ('robot = "arm"\n[grid]\n"payload.mas" = [1]\n', "unknown key 'payload.mas'"),
         ('robot = "arm"\n[grid]\n"payload.mass" = [1, "heavy"]\n',
@@ -343,7 +343,7 @@ def test_shipped_cell_folder_is_written_by_the_driver(tmp_path, monkeypatch):
     at the driver's path; ``store_files`` recreates the same folder, summary.json last."""
     import numpy as np
 
-    import resadapt.experiments.sweep as sweep_module
+    import resadapt.experiments.sweep.executors as executors
 
     _, cells = load_spec(write(tmp_path, TINY))
     cell = cells[1]
@@ -353,13 +353,13 @@ def test_shipped_cell_folder_is_written_by_the_driver(tmp_path, monkeypatch):
     assert shipped["status"] == "ok" and not (tmp_path / "driver").exists()
     assert set(shipped["files"]) == {"config.json", "series.npz", "summary.json"}
     order = []
-    real_write = sweep_module.atomic_write_bytes
+    real_write = executors.atomic_write_bytes
 
     def spy(path, payload):
         order.append(Path(path).name)
         real_write(path, payload)
 
-    monkeypatch.setattr(sweep_module, "atomic_write_bytes", spy)
+    monkeypatch.setattr(executors, "atomic_write_bytes", spy)
     store_files(Path(task["run_dir"]), shipped["files"])
     assert order[-1] == "summary.json"
     local = run_cell({**task, "run_dir": str(tmp_path / "local")})

@@ -1,0 +1,168 @@
+"""Where sweep cells run: in this process, in a pool of local processes, or as Ray tasks.
+
+A cell is plain data (a task dict) and :func:`run_cell` turns it into a result dict without
+raising, so every executor reports failures the same way: as ``failed`` results.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import traceback
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from resadapt.errors import ConfigError
+from resadapt.experiments.artifacts import atomic_write_bytes
+from resadapt.experiments.run import RunRequest, execute, save_run
+
+MAX_POOL_CRASHES = 2  # a cell in flight when a worker process died this often is 'failed'
+RAY_HINT = "the ray executor needs Ray: pip install 'resadapt[ray]'"
+
+
+def run_cell(task: Mapping[str, Any]) -> dict[str, Any]:
+    """Run one cell and write its folder; never raises: a failure comes back as data.
+
+    ``task`` is plain data (picklable for a process pool or Ray): ``cell_id``, ``request`` (the
+    RunRequest fields) and ``run_dir``. With ``ship_files`` true (Ray: the task may run on
+    another machine) the folder is written to a scratch directory on the worker and comes back
+    as ``files`` ({relative path: bytes}) for the driver to write with :func:`store_files`.
+    """
+    if task.get("ship_files"):
+        with tempfile.TemporaryDirectory(prefix="resadapt-cell-") as scratch:
+            result = run_cell({**task, "ship_files": False, "run_dir": scratch})
+            root = Path(scratch)
+            result["files"] = {str(p.relative_to(root)): p.read_bytes()
+                               for p in sorted(root.rglob("*")) if p.is_file()}
+        return result
+    request = RunRequest(**task["request"])
+    run_dir = Path(task["run_dir"])
+    try:
+        outcome = execute(request)
+        save_run(outcome, request, run_dir)
+    except Exception as exc:  # runtime failure is data: the sweep goes on
+        try:
+            run_dir.mkdir(parents=True, exist_ok=True)
+            (run_dir / "error.txt").write_text(traceback.format_exc())
+        except OSError:
+            pass
+        return {"cell_id": task["cell_id"], "status": "failed",
+                "error": f"{type(exc).__name__}: {exc}", "summary": None}
+    return {"cell_id": task["cell_id"], "status": "ok", "error": "",
+            "summary": outcome.summary}
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc)
+    return f"{type(exc).__name__}: {text.splitlines()[0] if text else ''}"
+
+
+def store_files(run_dir: Path, files: Mapping[str, bytes]) -> None:
+    """Write a shipped cell folder (see :func:`run_cell`) into ``run_dir``, each file
+    atomically and ``summary.json`` last, so that its presence still marks a complete folder.
+    Files already in ``run_dir`` and not shipped are left alone (as the local executor does)."""
+    run_dir = Path(run_dir)
+    for name in sorted(files, key=lambda n: n == "summary.json"):
+        path = (run_dir / name).resolve()
+        if run_dir.resolve() not in path.parents:
+            raise ValueError(f"shipped file {name!r} escapes {run_dir}")
+        atomic_write_bytes(path, files[name])
+
+
+def _failed(task: Mapping[str, Any], message: str) -> dict[str, Any]:
+    return {"cell_id": task["cell_id"], "status": "failed", "error": message, "summary": None}
+
+
+OnResult = Callable[[dict[str, Any]], None]
+
+
+def _run_serial(tasks: Sequence[dict], on_result: OnResult) -> None:
+    """In this process, one after another (debugging and tests)."""
+    for task in tasks:
+        on_result(run_cell(task))
+
+
+def _run_local(tasks: Sequence[dict], workers: int, on_result: OnResult) -> None:
+    """A process pool (spawned workers: safe with MuJoCo and BLAS threads).
+
+    If a worker process dies (segfault, out of memory) the pool breaks; the cells in flight are
+    retried in a fresh pool, and a cell caught in MAX_POOL_CRASHES breaks is recorded as failed.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = multiprocessing.get_context("spawn")
+    pending = {t["cell_id"]: t for t in tasks}
+    crashes: Counter[str] = Counter()
+    while pending:
+        pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(pending))), mp_context=ctx)
+        try:
+            futures = {pool.submit(run_cell, task): cid for cid, task in pending.items()}
+            for future in as_completed(futures):
+                cid = futures[future]
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    crashes[cid] += 1
+                    if crashes[cid] < MAX_POOL_CRASHES:
+                        continue  # retried in the next pool
+                    result = _failed(pending[cid], "worker process died (crash in native code "
+                                                   "or out of memory?)")
+                del pending[cid]
+                on_result(result)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+
+
+def _run_ray(tasks: Sequence[dict], workers: int, address: str | None,
+             on_result: OnResult) -> None:
+    """Every cell a Ray task; results consumed with ``ray.wait`` as they finish.
+
+    Without ``address``, starts a local Ray with ``num_cpus=workers``; with one, joins that
+    cluster (each node must have resadapt installed). Ray is shut down again if started here.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError(RAY_HINT) from None
+
+    started = False
+    if not ray.is_initialized():
+        common = {"logging_level": "ERROR", "log_to_driver": False}
+        if address:
+            ray.init(address=address, **common)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, **common)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=1)(run_cell)
+        # workers may be other machines: cell folders come back with the result
+        by_ref = {remote.remote({**task, "ship_files": True}): task for task in tasks}
+        waiting = list(by_ref)
+        try:
+            while waiting:
+                ready, waiting = ray.wait(waiting, num_returns=1)
+                for ref in ready:
+                    task = by_ref.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                    except Exception as exc:  # worker died, node lost, ...
+                        result = _failed(task, f"ray task failed: {_first_line(exc)}")
+                    else:
+                        try:
+                            store_files(Path(task["run_dir"]), result.pop("files", {}))
+                        except (OSError, ValueError) as exc:  # disk full, bad path, ...
+                            result = _failed(task, "writing the cell folder failed: "
+                                                   f"{_first_line(exc)}")
+                    on_result(result)
+        except BaseException:
+            for ref in waiting:
+                ray.cancel(ref, force=True)
+            raise
+    finally:
+        if started:
+            ray.shutdown()
