@@ -26,9 +26,10 @@ def label_sample(ydd, a_held, b_held, u_held, scale, rows, alpha, have_filter, o
     label = np.empty(rows)
     u = np.empty(m)
     for i in range(rows):
-        acc = ydd[i] - b_held[i]
+        dot = 0.0
         for j in range(m):
-            acc -= a_held[i, j] * u_held[j]
+            dot += a_held[i, j] * u_held[j]
+        acc = (ydd[i] - dot) - b_held[i]  # the order of ydd - a u - b in numpy
         if not math.isfinite(acc):
             return False
         label[i] = acc

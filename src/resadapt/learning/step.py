@@ -354,8 +354,9 @@ def _load_step_kernels(backend: str):
 
 def _np_label_sample(ydd, a_held, b_held, u_held, scale, rows, alpha, have_filter, out_u,
                      out_label):
-    label = ydd[:rows] - a_held[:rows] @ u_held - b_held[:rows]
-    u = u_held * scale
+    with np.errstate(invalid="ignore", over="ignore"):
+        label = ydd[:rows] - a_held[:rows] @ u_held - b_held[:rows]
+        u = u_held * scale
     if not (np.isfinite(label).all() and np.isfinite(u).all()):
         return False
     if alpha < 1.0 and have_filter:

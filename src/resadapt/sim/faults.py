@@ -115,16 +115,14 @@ class SensorGuard:
 class SampleAccounting:
     """The counters a robot reports in its summary; mixed into each robot class.
 
-    Expects ``residual`` (a ResidualModel or None), ``sensors`` (a :class:`SensorGuard` or None)
-    and ``skipped_samples`` (learning samples left out because they span a held reading).
+    Expects ``residual`` (a :class:`~resadapt.learning.step.ResidualStep`, or None without
+    learning) and ``sensors`` (a :class:`SensorGuard` or None).
     """
 
     @property
     def rejected_samples(self) -> int:
         """Learning samples refused (non-finite) or skipped because they span a held reading."""
-        if self.residual is None:
-            return 0
-        return int(self.residual.rejected_samples) + int(self.skipped_samples)
+        return 0 if self.residual is None else int(self.residual.rejected_samples)
 
     @property
     def sensor_faults(self) -> int:

@@ -7,14 +7,13 @@ ydd is the residual of qdd). The law is input-output linearisation with PD on th
 
 with (a, b) the nominal terms, or the nominal plus learned residual (paper eqs. 3 and 18).
 
-Gain check: a = M^-1 is symmetric positive definite for any real arm, and u = a^-1 (...) blows
-up as the corrected gain nears singularity (a window whose torques barely vary pins the weight
-poorly: with the 2 kg payload about 17 % of the steps have an indefinite corrected gain, and
-one of them near singular is enough to make a torque of 1e5 N m). When the symmetric part of
-``a - min_gain_ratio a_bar`` (default ratio 0; ``-inf`` turns the check off) is not positive
-definite, the
-step uses the nominal gain with the corrected model's value at the last input as offset,
-``b = b_bar + W u_prev + bias`` (as the quadruped does), and counts it in ``model_fallbacks``.
+The residual is one :class:`~resadapt.learning.step.ResidualStep`: each step it learns the last
+step's sample from the finite-difference joint acceleration, corrects the nominal terms and
+checks the corrected gain. a = M^-1 is symmetric positive definite for any real arm, and
+u = a^-1 (...) blows up as the corrected gain nears singularity (a window whose torques barely
+vary pins the weight poorly), so the gain check is :class:`SymmetricGainCheck`
+(``min_gain_ratio``, default 0; ``-inf`` turns it off): when it fails, the step uses the nominal
+gain with the corrected model's value at the last input as offset (``model_fallbacks``).
 """
 
 from __future__ import annotations
@@ -22,53 +21,51 @@ from __future__ import annotations
 import numpy as np
 
 from resadapt.control.mujoco_nominal import MujocoJointSpaceModel
-from resadapt.learning import ResidualModel
-
-
-def gain_is_positive(a: np.ndarray, a_bar: np.ndarray, min_ratio: float) -> bool:
-    """Is x' a x > min_ratio x' a_bar x for every x != 0?  (sym(a - r a_bar) PD.)"""
-    s = a - min_ratio * a_bar
-    s = 0.5 * (s + s.T)
-    try:
-        np.linalg.cholesky(s)
-    except np.linalg.LinAlgError:
-        return False
-    return bool(np.isfinite(s).all())
+from resadapt.learning.step import ResidualStep
 
 
 class ComputedTorqueController:
+    """Torques [N m] from joint readings; learns its residual when given a ``ResidualStep``."""
+
     def __init__(
         self,
         nominal: MujocoJointSpaceModel,
         kp: float,
         kd: float,
         torque_limit: float,
-        residual: ResidualModel | None = None,
-        min_gain_ratio: float = 0.0,
+        dt: float,
+        residual: ResidualStep | None = None,
     ):
         self.nominal = nominal
         self.kp, self.kd = kp, kd
         self.torque_limit = torque_limit
+        self.dt = float(dt)
         self.residual = residual
-        self.min_gain_ratio = min_gain_ratio
-        self.model_fallbacks = 0
-        self.model_fallback = False
-        self.a = self.b = None
-        self._u_prev = None
+        self._qd_prev: np.ndarray | None = None
 
-    def torque(self, q, qd, q_ref, qd_ref, qdd_ref) -> np.ndarray:
-        """Torque [N m] for this step; also leaves the (nominal) terms used in ``a_bar``..."""
+    @property
+    def model_fallback(self) -> bool:
+        """This step's corrected gain failed the gain check."""
+        return self.residual is not None and self.residual.fallback
+
+    @property
+    def model_fallbacks(self) -> int:
+        return 0 if self.residual is None else self.residual.fallbacks
+
+    def learn(self, qd: np.ndarray, fresh: bool) -> None:
+        """Label the last step's sample with qdd = (qd - qd_prev) / dt and learn it."""
+        ydd = None if self._qd_prev is None else (qd - self._qd_prev) / self.dt
+        self.residual.learn(ydd, fresh)
+        self._qd_prev = qd
+
+    def torque(self, q, qd, q_ref, qd_ref, qdd_ref, fresh: bool = True) -> np.ndarray:
+        """Torque [N m] for this step (``fresh`` False: the reading is a held one)."""
         a_bar, b_bar = self.nominal.terms(q, qd)
-        self.a_bar, self.b_bar = a_bar, b_bar
-        a, b = (a_bar, b_bar) if self.residual is None else self.residual.correct(a_bar, b_bar)
-        self.model_fallback = False
-        check = self.residual is not None and self.min_gain_ratio != -np.inf
-        if check and not gain_is_positive(a, a_bar, self.min_gain_ratio):
-            self.model_fallback = True
-            self.model_fallbacks += 1
-            if self._u_prev is not None:
-                b = b + (a - a_bar) @ self._u_prev
-            a = a_bar
+        if self.residual is None:
+            a, b = a_bar, b_bar
+        else:
+            self.learn(qd, fresh)
+            a, b = self.residual.correct(a_bar, b_bar)
         v = qdd_ref - self.kp * (q - q_ref) - self.kd * (qd - qd_ref)
         try:
             u = np.linalg.solve(a, v - b)
@@ -77,5 +74,6 @@ class ComputedTorqueController:
         if not np.all(np.isfinite(u)):
             u = np.linalg.solve(a_bar, v - b_bar)
         u = np.clip(u, -self.torque_limit, self.torque_limit)
-        self._u_prev = u
+        if self.residual is not None:
+            self.residual.hold(u)
         return u

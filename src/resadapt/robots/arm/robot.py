@@ -2,8 +2,8 @@
 
 Sensor faults (``faults.*``) go through a :class:`~resadapt.sim.faults.SensorGuard`: a NaN/inf
 or dropped reading is replaced by the last good one (``sensor_faults``) and the labels that
-would difference across it are skipped (``rejected_samples``). ``profile=true`` times the
-step's phases (:meth:`ArmRobot.timing_breakdown_us`).
+would difference across it are skipped (``rejected_samples``, the residual step's count).
+``profile=true`` times the step's phases (:meth:`ArmRobot.timing_breakdown_us`).
 """
 
 from __future__ import annotations
@@ -14,29 +14,34 @@ import mujoco
 import numpy as np
 
 from resadapt.control.mujoco_nominal import MujocoJointSpaceModel
-from resadapt.learning import ResidualModel, make_learner
+from resadapt.errors import UnknownChoiceError
+from resadapt.learning import make_learner
+from resadapt.learning.step import ResidualStep, SymmetricGainCheck
 from resadapt.robots.arm.constants import CONTROL_PERIOD_S, PHYSICS_TIMESTEP_S
 from resadapt.robots.arm.controller import ComputedTorqueController
 from resadapt.robots.arm.model import build_model
 from resadapt.robots.arm.scenarios import ArmConfig
-from resadapt.sim.faults import SampleAccounting
+from resadapt.robots.spec import CONTROLLERS
+from resadapt.sim.faults import SampleAccounting, SensorGuard
 
 
 class ArmRobot(SampleAccounting):
     control_period_s = CONTROL_PERIOD_S
-    camera_body = "link1"
 
     def __init__(self, config: ArmConfig, controller: str, seed: int):
+        if controller not in CONTROLLERS:
+            raise UnknownChoiceError("arm controller", controller, CONTROLLERS)
         self.config = config
         self.model = build_model(config.payload.mass, config.mass_scale)
         self.data = mujoco.MjData(self.model)
         self.nominal = MujocoJointSpaceModel(build_model(0.0, 1.0))
         self.residual = None
         if controller == "residual":
-            self.residual = ResidualModel(2, 2, make_learner(config.learner, 2, 2))
+            self.residual = ResidualStep(make_learner(config.learner, 2, 2), 2, 2,
+                                         gain_check=SymmetricGainCheck(config.min_gain_ratio))
         self.controller = ComputedTorqueController(
-            self.nominal, config.kp, config.kd, config.torque_limit, self.residual,
-            config.min_gain_ratio,
+            self.nominal, config.kp, config.kd, config.torque_limit, CONTROL_PERIOD_S,
+            self.residual,
         )
         self.rng = np.random.default_rng(seed)
         self._substeps = max(1, round(CONTROL_PERIOD_S / PHYSICS_TIMESTEP_S))
@@ -48,15 +53,10 @@ class ArmRobot(SampleAccounting):
         self.data.qpos[:] = q0
         self.data.qvel[:] = qd0
         mujoco.mj_forward(self.model, self.data)
-        self.qp_failures = 0
-        self._prev = None  # (u, qd, a_bar, b_bar) of the last step, for its label
-        self._prev_fresh = True  # was the last step's reading fresh (not held)?
-        self.skipped_samples = 0
+        self.qp_failures = 0  # no QP: the law is solved in closed form
         self._rec: dict = {}
         self.sensors = None
         if config.faults.enabled:
-            from resadapt.sim.faults import SensorGuard
-
             self.sensors = SensorGuard(self.data, ("qpos", "qvel"), config.faults, seed)
         self.profiler = None
         if config.profile:
@@ -74,6 +74,7 @@ class ArmRobot(SampleAccounting):
         if self.residual is not None:
             p.wrap(self.residual, "learn", "learner")
             p.wrap(self.residual, "correct", "learner")
+            p.wrap(self.residual, "hold", "learner")
         p.attach(self)
 
     def timing_breakdown_us(self) -> dict[str, float] | None:
@@ -100,28 +101,18 @@ class ArmRobot(SampleAccounting):
     def control(self) -> None:
         t = self.data.time
         q, qd, fresh = self._sense()
-        if self.residual is not None and self._prev is not None:
-            if fresh and self._prev_fresh:
-                u_prev, qd_prev, a_prev, b_prev = self._prev
-                qdd_measured = (qd - qd_prev) / self.control_period_s
-                self.residual.learn(u_prev, qdd_measured, a_prev, b_prev)
-            else:  # the difference would span a held reading
-                self.skipped_samples += 1
-        self._prev_fresh = fresh
         q_ref, qd_ref, qdd_ref = self.reference(t)
-        u = self.controller.torque(q, qd, q_ref, qd_ref, qdd_ref)
+        u = self.controller.torque(q, qd, q_ref, qd_ref, qdd_ref, fresh)
         self.data.ctrl[:] = u
-        self._prev = (u, qd, self.controller.a_bar, self.controller.b_bar)
-        w = self.residual.weight if self.residual is not None else np.zeros((2, 2))
-        bias = self.residual.bias if self.residual is not None else np.zeros(2)
+        w, bias = (0.0, 0.0) if self.residual is None else self.residual.parameter_norms()
         self._rec = {
             "t": t,
             "q": q,
             "q_ref": q_ref,
             "tracking_error": q - q_ref,
             "torque": u,
-            "residual_weight_norm": float(np.linalg.norm(w)),
-            "residual_bias_norm": float(np.linalg.norm(bias)),
+            "residual_weight_norm": w,
+            "residual_bias_norm": bias,
             "model_fallback": float(self.controller.model_fallback),
             "sensor_fresh": float(fresh),
         }
