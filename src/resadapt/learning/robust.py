@@ -69,8 +69,10 @@ class ClippedLabels:
         """Clip ``label`` (d,) around the prediction for ``u`` (m,), then learn it."""
         u = np.asarray(u, dtype=float)
         label = np.asarray(label, dtype=float)
-        if not (np.isfinite(u).all() and np.isfinite(label).all()):
-            return self.learner.learn_one(u, label)  # refused and counted there
+        # a wrong label shape would broadcast against the prediction: let the learner raise
+        if label.shape != (self.n_outputs,) or not (np.isfinite(u).all()
+                                                    and np.isfinite(label).all()):
+            return self.learner.learn_one(u, label)  # refused and counted, or ShapeError
         prediction = self.learner.predict_one(u)
         e = label - prediction
         if not np.isfinite(e).all():  # a prediction overflow: nothing sensible to clip to
