@@ -47,8 +47,8 @@ def check_learner(learner, n_samples: int = 400, seed: int = 0, tolerance: float
        False and weight, bias and ``n_samples`` do not change;
     6. wrong shapes of ``u`` or ``label`` raise ValueError (``ShapeError`` is one) and change
        nothing; so does ``predict_one`` with a wrong ``u``;
-    7. ``reset`` returns to the fresh state, and learns afterwards exactly as a fresh learner;
-    8. two fresh learners fed the same samples have identical parameters (determinism);
+    7. two fresh learners fed the same samples have identical parameters (determinism);
+    8. ``reset`` returns to the fresh state, and learns afterwards exactly as a fresh learner;
     9. a pickled and unpickled learner has the same parameters and goes on learning exactly as
        the original.
 
@@ -71,8 +71,8 @@ def check_learner(learner, n_samples: int = 400, seed: int = 0, tolerance: float
     _check_recovers_linear_map(fresh, data, tolerance, name)
     _check_refuses_non_finite(fresh, m, d, name)
     _check_wrong_shapes_raise(fresh, m, d, name)
-    _check_reset(fresh, learner, data, m, d, name)
     _check_deterministic(learner, data, name)
+    _check_reset(fresh, learner, data, m, d, name)
     _check_pickle(fresh, data, name)
 
 
