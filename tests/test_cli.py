@@ -1,4 +1,5 @@
-"""The command-line contract of SPEC 4, through the real entry point."""
+"""The command-line contract (misuse exits 2 with one line, run folders, --json, --quiet),
+through the real entry point."""
 
 import json
 import subprocess
@@ -21,7 +22,12 @@ def resadapt(*args, cwd=None):
         (["run", "arm", "--set", "payload.mass=heavy"], "bad value 'heavy' for payload.mass"),
         (["run", "arm", "--set", "payload.mass=-1"], "payload.mass"),
         (["run", "arm", "--set", "kp"], "expected KEY=VALUE"),
-        (["run", "arm", "--controller", "magic"], "invalid choice: 'magic'"),
+        (["run", "arm", "--controller", "residul"],
+         "unknown arm controller 'residul'; valid: nominal, residual"),
+        (["run", "biped", "--controller", "residul"],
+         "unknown biped controller 'residul'; valid: nominal, residual"),
+        (["run", "quadruped", "--controller", "magic"],
+         "unknown quadruped controller 'magic'; valid: nominal, residual"),
         (["run", "arm", "--duration", "-1"], "bad duration"),
     ],
 )
@@ -60,3 +66,39 @@ def test_scenarios_lists_keys_and_defaults():
     assert proc.returncode == 0
     assert "payload" in proc.stdout and "payload.mass" in proc.stdout
     assert "learner.window" in proc.stdout and "100" in proc.stdout
+    assert "controllers (--controller): nominal, residual" in proc.stdout
+
+
+def test_quiet_prints_nothing_and_quiet_json_only_the_summary(tmp_path):
+    common = ("run", "arm", "--duration", "0.1", "--no-plots")
+    quiet = resadapt(*common, "--out", str(tmp_path / "a"), "--quiet")
+    assert quiet.returncode == 0, quiet.stderr
+    assert quiet.stdout == "" and quiet.stderr == ""
+    assert (tmp_path / "a" / "summary.json").is_file()
+    both = resadapt(*common, "--out", str(tmp_path / "b"), "--quiet", "--json")
+    assert both.returncode == 0, both.stderr
+    lines = both.stdout.splitlines()
+    assert len(lines) == 1 and json.loads(lines[0])["robot"] == "arm"
+    loud = resadapt(*common, "--out", str(tmp_path / "c"))
+    assert loud.stdout.startswith("arm residual payload: tracked 0.10/0.10 s;")
+
+
+def test_sweep_spec_with_an_unknown_controller_exits_2_before_writing(tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('robot = "quadruped"\ncontrollers = ["nominal", "residul"]\n')
+    proc = resadapt("sweep", str(spec), "--out", str(tmp_path / "s"))
+    assert proc.returncode == 2
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert "unknown quadruped controller 'residul'; valid: nominal, residual" in lines[0]
+    assert not (tmp_path / "s").exists()
+
+
+def test_help_texts_name_quiet_and_defaults():
+    proc = resadapt("run", "--help")
+    assert proc.returncode == 0
+    text = " ".join(proc.stdout.split())
+    assert "--quiet print nothing but errors" in text
+    assert "(default: residual)" in text and "(default: 0)" in text
+    sweep = " ".join(resadapt("sweep", "--help").stdout.split())
+    assert "(default: local)" in sweep and "--quiet one log line per finished cell" in sweep

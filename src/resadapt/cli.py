@@ -1,4 +1,4 @@
-"""Command line: ``resadapt run|scenarios|sweep|report|bench|demo`` (SPEC 4).
+"""Command line: ``resadapt run|scenarios|sweep|report|bench|demo``.
 
 Misuse (unknown robot, scenario or key, bad value) exits with status 2 and one line naming the
 problem and the valid choices, never a traceback.
@@ -20,55 +20,83 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"resadapt: error: {message}\n")
 
 
-def _build_parser() -> argparse.ArgumentParser:
-    from resadapt.robots import CONTROLLERS, ROBOT_NAMES
+class _HelpFormatter(argparse.HelpFormatter):
+    """Appends "(default: X)" to an option's help when X says something (not None, False or
+    an empty list) and the help text does not already give its default."""
 
-    p = _Parser(prog="resadapt", description=__doc__.splitlines()[0])
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if ("default" in text or not action.option_strings or default is argparse.SUPPRESS
+                or default is None or default is False or default == []):
+            return text
+        return f"{text} (default: %(default)s)" if text else "(default: %(default)s)"
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    from resadapt.experiments.demo import DEMO_DURATION_S, DEMO_ROBOT, DEMO_SCENARIO
+    from resadapt.robots import ROBOT_NAMES
+
+    p = _Parser(prog="resadapt", description=__doc__.splitlines()[0],
+                formatter_class=_HelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    r = sub.add_parser("run", help="run one robot/controller/scenario")
+    def command(name: str, help_text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help_text, description=help_text,
+                              formatter_class=_HelpFormatter)
+
+    r = command("run", "run one robot/controller/scenario")
     r.add_argument("robot", choices=ROBOT_NAMES)
-    r.add_argument("--controller", choices=CONTROLLERS, default="residual")
-    r.add_argument("--scenario", default=None, help="named scenario (see `resadapt scenarios`)")
+    # Each robot names its own controllers (RobotSpec.controllers); the request is checked
+    # against them before anything is built, so no global choices here.
+    r.add_argument("--controller", default="residual",
+                   help="the robot's controller (see `resadapt scenarios ROBOT`)")
+    r.add_argument("--scenario", default=None,
+                   help="named scenario (see `resadapt scenarios`); default: the robot's")
     r.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key (repeatable), e.g. payload.mass=10")
-    r.add_argument("--duration", type=float, default=None, help="simulated seconds")
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--duration", type=float, default=None,
+                   help="simulated seconds; default: the scenario's or the robot's length")
+    r.add_argument("--seed", type=int, default=0, help="seed of noise and faults")
     r.add_argument("--out", type=Path, default=None, help="run folder (default runs/<name>)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON (last line)")
     r.add_argument("--video", action="store_true", help="render an MP4 (needs MUJOCO_GL=egl)")
     r.add_argument("--no-plots", action="store_true", help="skip the run's plots")
-    r.add_argument("--quiet", action="store_true")
+    r.add_argument("--quiet", action="store_true",
+                   help="print nothing but errors (and the JSON summary with --json)")
 
-    s = sub.add_parser("scenarios", help="named scenarios and every settable key")
-    s.add_argument("robot", nargs="?", choices=ROBOT_NAMES)
+    s = command("scenarios", "named scenarios, controllers and every settable key")
+    s.add_argument("robot", nargs="?", choices=ROBOT_NAMES, help="default: every robot")
 
-    w = sub.add_parser("sweep", help="run a grid of cells from a TOML spec")
-    w.add_argument("spec", type=Path)
-    w.add_argument("--executor", choices=("local", "ray"), default="local")
-    w.add_argument("--workers", type=int, default=None)
+    w = command("sweep", "run a grid of cells from a TOML spec")
+    w.add_argument("spec", type=Path, help="the sweep spec (TOML)")
+    w.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local: a process pool on this machine; ray: Ray tasks")
+    w.add_argument("--workers", type=int, default=None,
+                   help="parallel cells; default: the number of CPUs")
     w.add_argument("--address", default=None, help="Ray cluster address (executor ray)")
-    w.add_argument("--out", type=Path, default=None)
-    w.add_argument("--quiet", action="store_true")
+    w.add_argument("--out", type=Path, default=None,
+                   help="sweep folder; an existing one is resumed (default runs/sweep-<name>)")
+    w.add_argument("--quiet", action="store_true",
+                   help="one log line per finished cell (stderr) instead of the redrawn "
+                        "progress bar: for CI logs and files")
 
-    rep = sub.add_parser("report", help="plots and a Markdown report from a run or sweep folder")
-    rep.add_argument("path", type=Path)
+    rep = command("report", "plots and a Markdown report from a run or sweep folder")
+    rep.add_argument("path", type=Path, help="a run or sweep folder")
 
-    b = sub.add_parser("bench", help="performance figures (SPEC 6)")
-    b.add_argument("--json", action="store_true")
+    b = command("bench", "performance figures, as ratios measured in one run")
+    b.add_argument("--json", action="store_true", help="print the figures as JSON")
     b.add_argument("--quick", action="store_true", help="fewer repeats (for smoke tests)")
 
-    d = sub.add_parser("demo", help="the main job: baseline vs residual, written to runs/")
-    from resadapt.experiments.demo import DEMO_DURATION_S, DEMO_ROBOT, DEMO_SCENARIO
-
+    d = command("demo", "the main job: baseline vs residual, written to runs/")
     d.add_argument("--robot", default=None, help=f"default: {DEMO_ROBOT}")
     d.add_argument("--scenario", default=None,
                    help=f"default: {DEMO_SCENARIO} ({DEMO_ROBOT}), the robot's default otherwise")
-    d.add_argument("--out", type=Path, default=None)
+    d.add_argument("--out", type=Path, default=None, help="demo folder (default runs/demo-<time>)")
     d.add_argument("--duration", type=float, default=None,
                    help=f"[s]; default: {DEMO_DURATION_S:g} ({DEMO_ROBOT}), the scenario's or "
                         "robot's default otherwise")
-    d.add_argument("--no-video", action="store_true")
+    d.add_argument("--no-video", action="store_true", help="skip the videos")
     return p
 
 
@@ -100,10 +128,11 @@ def _cmd_run(args) -> int:
         if message and not args.quiet:
             print(message, file=sys.stderr)
     s = outcome.summary
-    if not args.quiet or not args.json:
-        status = f"FELL at {s['survived_s']:.2f} s ({s['fall_reason']})" if s["fell"] else "walked"
-        if args.robot == "arm":
-            status = "diverged" if s["fell"] else "tracked"
+    if not args.quiet:
+        from resadapt.robots import get_robot
+
+        status = (f"FELL at {s['survived_s']:.2f} s ({s['fall_reason']})" if s["fell"]
+                  else get_robot(args.robot).verdict)
         metrics = ", ".join(f"{k}={v}" for k, v in s["metrics"].items())
         print(f"{s['robot']} {s['controller']} {s['scenario']}: {status} "
               f"{s['survived_s']:.2f}/{s['duration_s']:.2f} s; {metrics}; "
@@ -121,6 +150,7 @@ def _cmd_scenarios(args) -> int:
     for name in names:
         spec = get_robot(name)
         print(f"{name}: {spec.description}")
+        print(f"  controllers (--controller): {', '.join(spec.controllers)}")
         print("  scenarios:")
         for sc in spec.scenarios.values():
             default = " (default)" if sc.name == spec.default_scenario else ""

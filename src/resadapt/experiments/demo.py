@@ -34,19 +34,9 @@ DEMO_SEED = 0
 ENV_ROBOT = "RESADAPT_DEMO_ROBOT"
 ENV_SCENARIO = "RESADAPT_DEMO_SCENARIO"
 
-# (column title, metric key, unit) shown in the printed table, per robot.
-TABLE_METRICS: dict[str, tuple[tuple[str, str, str], ...]] = {
-    "quadruped": (("vx error", "mean_abs_vx_error", "m/s"),
-                  ("height error", "mean_abs_height_error", "m"),
-                  ("peak torque", "peak_torque", "N m")),
-    "biped": (("output error", "rms_output_error", "rad"), ("peak torque", "peak_torque", "N m"),
-              ("speed", "mean_forward_speed", "m/s")),
-    "arm": (("tracking error", "rms_tracking_error", "rad"), ("rms torque", "rms_torque", "N m")),
-}
-
-
 class DemoUnavailableError(ResadaptError, RuntimeError):
-    """The demo's robot cannot be loaded (not implemented yet, or broken)."""
+    """The demo's robot, or one of its controllers, cannot be imported or built (a broken
+    install or a missing optional dependency); the message names the robot and the cause."""
 
 
 @dataclass
@@ -79,26 +69,37 @@ def default_demo_dir(root: Path = Path("runs")) -> Path:
     return fresh_dir(root, "demo")
 
 
-def verdict(summary: dict) -> str:
+def verdict(summary: dict, word: str | None = None) -> str:
+    """"fell at 1.02 s", or the robot's verdict word (``RobotSpec.verdict``, e.g. "walked
+    20.00 s"); ``word`` if given, else looked up from the summary's robot."""
     if summary["fell"]:
         return f"fell at {summary['survived_s']:.2f} s"
-    verb = "tracked" if summary["robot"] == "arm" else "walked"
-    return f"{verb} {summary['survived_s']:.2f} s"
+    if word is None:
+        from resadapt.experiments.plots import robot_spec
+
+        spec = robot_spec(summary["robot"])
+        word = spec.verdict if spec is not None else "completed"
+    return f"{word} {summary['survived_s']:.2f} s"
 
 
 def summary_table(summaries: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
-    """(header, rows) of the demo's table, as text."""
+    """(header, rows) of the demo's table, as text: the robot's ``table_columns`` (every
+    metric when it declares none)."""
+    from resadapt.experiments.plots import robot_spec
+
     robot = next(iter(summaries.values()))["robot"]
-    cols = TABLE_METRICS.get(robot)
-    if cols is None:
+    spec = robot_spec(robot)
+    cols = [(c.title, c.key, c.unit) for c in spec.table_columns] if spec is not None else []
+    if not cols:
         keys = list(next(iter(summaries.values()))["metrics"])
-        cols = tuple((k, k, "") for k in keys)
+        cols = [(k, k, "") for k in keys]
+    word = spec.verdict if spec is not None else "completed"
     header = ["controller", "result"] + [f"{t} [{u}]" if u else t for t, _, u in cols]
     rows = []
     for controller, s in summaries.items():
         values = [s["metrics"].get(key) for _, key, _ in cols]
-        rows.append([controller, verdict(s)] + ["-" if v is None else f"{v:.4g}"
-                                                 for v in values])
+        rows.append([controller, verdict(s, word)] + ["-" if v is None else f"{v:.4g}"
+                                                       for v in values])
     return header, rows
 
 

@@ -18,49 +18,32 @@ from pathlib import Path
 
 import numpy as np
 
+from resadapt.errors import ResadaptError
+from resadapt.robots.spec import Panel, RobotSpec
 
-@dataclass(frozen=True)
-class Panel:
-    """One axis of a time-series figure: ``channels`` plotted against time."""
-
-    label: str
-    channels: tuple[str, ...]
-    unit: str
-    reduce: str = "norm"  # how a multi-dimensional channel becomes one line in comparisons
+# Units of the quantities every run has, whatever the robot.
+COMMON_UNITS = {"survived_s": "s", "t": "s"}
 
 
-RESIDUAL = Panel("residual |W|, |b|", ("residual_weight_norm", "residual_bias_norm"), "-")
-PAYLOAD = Panel("payload", ("payload_mass",), "kg", "first")
-TORQUE = Panel("torque", ("torque",), "N m", "maxabs")
+def robot_spec(name: str | None) -> RobotSpec | None:
+    """The registered robot ``name``, or None (a folder written by a robot no longer known:
+    its figures fall back to one panel per channel)."""
+    from resadapt.robots import get_robot
 
-# Panels per robot, in order; a panel whose channels are absent is skipped.
-RUN_PANELS: dict[str, tuple[Panel, ...]] = {
-    "arm": (
-        Panel("tracking error", ("tracking_error",), "rad"),
-        TORQUE, RESIDUAL, PAYLOAD,
-    ),
-    "biped": (
-        Panel("output error y", ("y",), "rad"),
-        TORQUE,
-        Panel("CLF V", ("V",), "-", "first"),
-        Panel("torso pitch", ("torso_pitch",), "rad", "first"),
-        RESIDUAL, PAYLOAD,
-    ),
-    "quadruped": (
-        Panel("forward speed", ("vx", "vx_cmd"), "m/s", "first"),
-        Panel("trunk height", ("height", "height_cmd"), "m", "first"),
-        Panel("roll, pitch", ("roll", "pitch"), "rad", "first"),
-        TORQUE, PAYLOAD, RESIDUAL,
-    ),
-}
+    try:
+        return get_robot(name or "")
+    except ResadaptError:
+        return None
 
-UNITS = {
-    "tracking_error": "rad", "torque": "N m", "y": "rad", "V": "-", "torso_pitch": "rad",
-    "vx": "m/s", "height": "m", "payload_mass": "kg", "survived_s": "s",
-    "rms_tracking_error": "rad", "rms_torque": "N m", "rms_output_error": "rad",
-    "peak_torque": "N m", "mean_forward_speed": "m/s", "mean_abs_vx_error": "m/s",
-    "mean_abs_height_error": "m", "torque_saturation_fraction": "-",
-}
+
+def units_of(spec: RobotSpec | None) -> dict[str, str]:
+    """Channel and metric units [text] of ``spec``'s robot, plus those every run has."""
+    return {**COMMON_UNITS, **(dict(spec.units) if spec is not None else {})}
+
+
+def titles_of(spec: RobotSpec | None) -> dict[str, str]:
+    """Readable titles of ``spec``'s metrics (its summary-table columns), by metric key."""
+    return {c.key: c.title for c in spec.table_columns} if spec is not None else {}
 
 
 def _pyplot():
@@ -85,11 +68,14 @@ def _save(fig, out_dir: Path, stem: str) -> Path:
 
 
 def panels_for(robot: str | None, series: Mapping[str, np.ndarray]) -> list[Panel]:
-    """The robot's panels present in ``series``; unknown robots get one panel per channel."""
-    known = RUN_PANELS.get(robot or "")
-    if known is None:
+    """The robot's panels (its ``RobotSpec.panels``) present in ``series``; a robot that
+    declares none, or is not registered, gets one panel per channel."""
+    spec = robot_spec(robot)
+    known = spec.panels if spec is not None else ()
+    if not known:
+        units = units_of(spec)
         names = [k for k in series if k != "t" and not k.endswith("_cmd")]
-        known = tuple(Panel(k, (k,), UNITS.get(k, "-")) for k in names)
+        known = tuple(Panel(k, (k,), units.get(k, "-")) for k in names)
     out = []
     for panel in known:
         present = tuple(c for c in panel.channels if c in series)
@@ -211,6 +197,14 @@ def _finish_grid(fig, axes, n: int, title: str, out_dir: Path, stem: str) -> Pat
     return _save(fig, out_dir, stem)
 
 
+def _label_metric(ax, metric: str, units: Mapping[str, str] | None,
+                  titles: Mapping[str, str] | None) -> None:
+    unit = (units if units is not None else COMMON_UNITS).get(metric, "-")
+    ax.set_ylabel(f"{metric} [{unit}]")
+    if titles and metric in titles:
+        ax.set_title(titles[metric], fontsize=8)
+
+
 @dataclass(frozen=True)
 class Curve:
     """One line of a sweep plot: x values and per-x mean, min and max over seeds."""
@@ -225,8 +219,13 @@ class Curve:
 
 def plot_sweep_curves(out_dir: Path, key: str, metrics: Sequence[str],
                       curves_by_metric: Mapping[str, Sequence[Curve]], title: str,
-                      stem: str) -> Path | None:
-    """One panel per metric against ``key``; mean with a min/max band for each curve."""
+                      stem: str, units: Mapping[str, str] | None = None,
+                      titles: Mapping[str, str] | None = None) -> Path | None:
+    """One panel per metric against ``key``; mean with a min/max band for each curve.
+
+    ``units`` label the y axes (default: those of every run); a metric in ``titles`` gets
+    that readable title over its panel.
+    """
     metrics = [m for m in metrics if curves_by_metric.get(m)]
     if not metrics:
         return None
@@ -243,7 +242,7 @@ def plot_sweep_curves(out_dir: Path, key: str, metrics: Sequence[str],
             if np.any(curve.high > curve.low):
                 ax.fill_between(curve.x, curve.low, curve.high, color=color, alpha=0.2, lw=0)
         ax.set_xlabel(key)
-        ax.set_ylabel(f"{metric} [{UNITS.get(metric, '-')}]")
+        _label_metric(ax, metric, units, titles)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     return _finish_grid(fig, axes, len(metrics), title, out_dir, stem)
@@ -252,8 +251,10 @@ def plot_sweep_curves(out_dir: Path, key: str, metrics: Sequence[str],
 def plot_sweep_bars(out_dir: Path, groups: Sequence[str], series_labels: Sequence[str],
                     metrics: Sequence[str],
                     values: Mapping[str, Mapping[tuple[str, str], tuple[float, float, float]]],
-                    title: str, stem: str = "sweep_bars") -> Path | None:
-    """Grouped bars: ``values[metric][(group, series_label)] = (mean, min, max)``."""
+                    title: str, stem: str = "sweep_bars", units: Mapping[str, str] | None = None,
+                    titles: Mapping[str, str] | None = None) -> Path | None:
+    """Grouped bars: ``values[metric][(group, series_label)] = (mean, min, max)``; ``units``
+    and ``titles`` as in :func:`plot_sweep_curves`."""
     metrics = [m for m in metrics if values.get(m)]
     if not metrics or not groups:
         return None
@@ -271,7 +272,7 @@ def plot_sweep_bars(out_dir: Path, groups: Sequence[str], series_labels: Sequenc
                    yerr=np.nan_to_num(err), capsize=2)
         ax.set_xticks(x, groups, rotation=20 if len(groups) > 3 else 0, fontsize=8, ha="right"
                       if len(groups) > 3 else "center")
-        ax.set_ylabel(f"{metric} [{UNITS.get(metric, '-')}]")
+        _label_metric(ax, metric, units, titles)
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=7)
     return _finish_grid(fig, axes, len(metrics), title, out_dir, stem)

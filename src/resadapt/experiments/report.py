@@ -199,11 +199,21 @@ def _slug(text: str) -> str:
 
 
 def report_sweep(sweep_dir: Path) -> Path:
-    from resadapt.experiments.plots import Curve, plot_sweep_bars, plot_sweep_curves
+    from resadapt.experiments.plots import (
+        Curve,
+        plot_sweep_bars,
+        plot_sweep_curves,
+        robot_spec,
+        titles_of,
+        units_of,
+    )
 
     sweep_dir = Path(sweep_dir)
     sw = load_sweep(sweep_dir)
     rows, grid_keys, metrics = sw["rows"], sw["grid_keys"], sw["metrics"]
+    robot = sw["manifest"].get("robot") or (rows[0]["robot"] if rows else "?")
+    spec = robot_spec(robot)
+    labels = {"units": units_of(spec), "titles": titles_of(spec)}
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] != "ok"]
     quantities = ["survived_s", *metrics]
@@ -237,7 +247,8 @@ def report_sweep(sweep_dir: Path) -> Path:
                                        mean, low, high, fell))
         png = plot_sweep_curves(sweep_dir, key, quantities, curves,
                                 title=f"sweep {sw['name']}: vs {key} (mean over seeds, "
-                                      "band min-max, x: fell)", stem=f"sweep_{_slug(key)}")
+                                      "band min-max, x: fell)", stem=f"sweep_{_slug(key)}",
+                                **labels)
         if png is not None:
             figures.append((f"vs {key}", png))
 
@@ -257,7 +268,8 @@ def report_sweep(sweep_dir: Path) -> Path:
                 acc[(group_of(r), r["controller"])].append(_number(r[q]))
             values[q] = {k: _stats(v) for k, v in acc.items()}
         png = plot_sweep_bars(sweep_dir, group_names, controllers, quantities, values,
-                              title=f"sweep {sw['name']} (mean over seeds, whiskers min-max)")
+                              title=f"sweep {sw['name']} (mean over seeds, whiskers min-max)",
+                              **labels)
         if png is not None:
             figures.append(("by group", png))
 
@@ -265,7 +277,6 @@ def report_sweep(sweep_dir: Path) -> Path:
     desc = sw["manifest"].get("description")
     if desc:
         md.append(f"{desc}\n")
-    robot = sw["manifest"].get("robot") or (rows[0]["robot"] if rows else "?")
     not_run = max(0, sw["total"] - len(rows))
     md.append(f"Robot `{robot}`; {sw['total']} cells: {len(ok)} ok, {len(failed)} failed"
               + (f", {not_run} not run yet" if not_run else "") + ".\n")

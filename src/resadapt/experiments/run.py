@@ -1,6 +1,6 @@
 """One run: resolve the config, build the robot, run the loop, summarise, write the folder.
 
-The summary is the one-line answer of SPEC 4: did the robot walk, and how well.
+The summary answers in one line what a user asks of a run: did the robot walk, and how well.
 """
 
 from __future__ import annotations
@@ -13,10 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from resadapt.errors import UnknownChoiceError
 from resadapt.experiments.artifacts import fresh_dir, write_json, write_series
 from resadapt.experiments.config import apply_overrides, to_dict
-from resadapt.robots import CONTROLLERS, get_robot
+from resadapt.robots import get_robot
 from resadapt.sim.loop import LoopResult, run_loop
 
 
@@ -42,8 +41,7 @@ class RunOutcome:
 def resolve(request: RunRequest):
     """(spec, scenario, config, duration) for ``request``; raises on any bad name or value."""
     spec = get_robot(request.robot)
-    if request.controller not in CONTROLLERS:
-        raise UnknownChoiceError("controller", request.controller, CONTROLLERS)
+    spec.check_controller(request.controller)
     scenario = spec.scenario(request.scenario)
     merged = {**scenario.overrides, **request.overrides}
     config = apply_overrides(spec.default_config(), merged)
@@ -91,10 +89,9 @@ def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
         },
         "qp_failures": int(robot.qp_failures),
         "rejected_samples": int(robot.rejected_samples),
-        "sensor_faults": int(getattr(robot, "sensor_faults", 0)),
+        "sensor_faults": int(robot.sensor_faults),
     }
-    breakdown = getattr(robot, "timing_breakdown_us", None)
-    breakdown = breakdown() if callable(breakdown) else None
+    breakdown = robot.timing_breakdown_us()
     if breakdown:  # only for robots run with ``profile=true``
         summary["timing"]["breakdown_us"] = breakdown
     return RunOutcome(summary, loop.series, config, robot, loop)

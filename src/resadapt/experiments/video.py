@@ -23,7 +23,6 @@ import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -36,17 +35,6 @@ EXIT_NO_GL = 3
 FINAL_HOLD_S = 1.0  # the last frame (with the outcome written on it) is held this long
 RICH_RENDERING = os.environ.get("RESADAPT_VIDEO_RICH", "") not in ("", "0")  # shadows etc.
 VIDEO_HINT = "videos need imageio-ffmpeg: pip install 'resadapt[video]'"
-
-# Camera per robot: whether it follows ``robot.camera_body`` (else a fixed look-at point [m]),
-# distance [m], azimuth and elevation [deg].
-CAMERAS: dict[str, dict[str, Any]] = {
-    "arm": {"track": False, "lookat": (0.0, 0.0, 0.0), "distance": 2.6, "azimuth": 90.0,
-            "elevation": -5.0},
-    "biped": {"track": True, "distance": 3.2, "azimuth": 90.0, "elevation": -8.0},
-    "quadruped": {"track": True, "distance": 1.8, "azimuth": 120.0, "elevation": -18.0},
-}
-DEFAULT_CAMERA = {"track": True, "distance": 2.5, "azimuth": 120.0, "elevation": -15.0}
-
 
 class NoGLError(RuntimeError):
     """No OpenGL context could be created for offscreen rendering."""
@@ -147,7 +135,9 @@ class FrameRecorder:
         self.frames = 0
         self._last: np.ndarray | None = None
         self._tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
-        self.scenario = resolve(request)[1].name
+        spec, scenario, _, _ = resolve(request)
+        self.scenario = scenario.name
+        self.camera_spec = spec.camera  # how this robot is framed (RobotSpec.camera)
 
     # -- hooks for run.execute
     def on_build(self, robot) -> None:
@@ -156,18 +146,21 @@ class FrameRecorder:
         self.robot = robot
         self.renderer = make_renderer(robot.model, self.width, self.height)
         cam = mujoco.MjvCamera()
-        settings = CAMERAS.get(self.request.robot, DEFAULT_CAMERA)
-        body = getattr(robot, "camera_body", None)
+        settings = self.camera_spec
+        body = settings.body
         body_id = mujoco.mj_name2id(robot.model, mujoco.mjtObj.mjOBJ_BODY, body) if body else -1
+        if body and body_id < 0:
+            raise ValueError(f"camera body {body!r} is not a body of the {self.request.robot} "
+                             "model (RobotSpec.camera)")
         # A free camera whose look-at point is moved to the tracked body's frame every frame
         # (not mjCAMERA_TRACKING, which follows the subtree centre of mass: that moves with
         # swinging limbs, and is stale when a robot edits body masses at run time).
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        cam.lookat[:] = settings.get("lookat", (0.0, 0.0, 0.0))
-        self._track_id = body_id if settings.get("track", True) and body_id >= 0 else None
-        cam.distance = settings["distance"]
-        cam.azimuth = settings["azimuth"]
-        cam.elevation = settings["elevation"]
+        cam.lookat[:] = settings.lookat
+        self._track_id = body_id if body_id >= 0 else None
+        cam.distance = settings.distance
+        cam.azimuth = settings.azimuth
+        cam.elevation = settings.elevation
         self.camera = cam
         # Shadows and floor reflections cost ~5x the frame time under software EGL (llvmpipe).
         self._off_flags = [] if RICH_RENDERING else [mujoco.mjtRndFlag.mjRND_SHADOW,
@@ -237,7 +230,8 @@ class FrameRecorder:
 
 
 def _config_payload(robot) -> float | None:
-    payload = getattr(getattr(robot, "config", None), "payload", None)
+    """The configured payload [kg], for robots whose config has one (not every robot's)."""
+    payload = getattr(robot.config, "payload", None)
     mass = getattr(payload, "mass", None)
     return float(mass) if isinstance(mass, (int, float)) else None
 

@@ -46,6 +46,11 @@ class Panel:
     reduce: str = "norm"
 
 
+# Channels several robots record under the same name.
+RESIDUAL_PANEL = Panel("residual |W|, |b|", ("residual_weight_norm", "residual_bias_norm"), "-")
+PAYLOAD_PANEL = Panel("payload", ("payload_mass",), "kg", "first")
+
+
 @dataclass(frozen=True)
 class TableColumn:
     """One metric column of a printed summary table: title, metric key, unit."""
@@ -86,6 +91,12 @@ class RobotSpec:
     ``paper_figure(series_by_label, path)``, if given, writes the robot's paper-style
     baseline-vs-residual figure (RABBIT: Fig. 3, outputs and torques; A1: Fig. 4) and returns
     its path; ``resadapt demo`` writes it next to the generic comparison.
+
+    What the tools show of the robot is declared here too, so that ``experiments/`` never
+    names a robot: ``panels`` of its time-series figures (a panel whose channels a run lacks is
+    skipped), ``table_columns`` of the demo's summary table, ``units`` of its channels and
+    metrics (axis labels), the video ``camera``, the ``bench_scenario`` that ``resadapt bench``
+    times (None: not benched) and the ``verdict`` word of a run that did not fall.
     """
 
     name: str

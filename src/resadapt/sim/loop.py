@@ -16,15 +16,28 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 
 class Robot(Protocol):
+    """What the loop and the tools around it (summaries, videos, profiling) read of a robot.
+
+    Counters: ``qp_failures`` (QPs that fell back), ``rejected_samples`` (learning samples not
+    learned from), ``sensor_faults`` (steps run on a held reading). ``model`` / ``data`` are
+    the MuJoCo plant (videos render them), ``config`` the resolved config it was built from.
+    ``timing_breakdown_us()`` is the median time [us] per phase of the control step when the
+    robot was built with ``profile=true``, else None.
+    """
+
     control_period_s: float
     qp_failures: int
     rejected_samples: int
+    sensor_faults: int
+    model: Any  # mujoco.MjModel
+    data: Any  # mujoco.MjData
+    config: Any
 
     def control(self) -> None: ...
 
@@ -35,6 +48,8 @@ class Robot(Protocol):
     def fall_reason(self) -> str | None: ...
 
     def metrics(self, series: dict[str, np.ndarray]) -> dict[str, float]: ...
+
+    def timing_breakdown_us(self) -> dict[str, float] | None: ...
 
 
 class Recorder:

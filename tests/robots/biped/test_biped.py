@@ -217,7 +217,7 @@ def test_failed_qp_falls_back_and_counts(monkeypatch):
     from resadapt.control.qp import QPResult
 
     robot = make()
-    monkeypatch.setattr(clf_qp, "solve_qp", lambda qp, solver="daqp": QPResult(False, None, 0.0))
+    monkeypatch.setattr(clf_qp.InPlaceQP, "solve", lambda self: QPResult(False, None, 0.0))
     robot.control()
     assert robot.qp_failures == 1
     assert np.all(np.isfinite(robot.data.ctrl))
@@ -283,7 +283,7 @@ def test_record_channels_have_fixed_shapes():
         assert np.ndim(rec[key]) == 0, key
     for key in ("y", "dy", "torque"):
         assert np.shape(rec[key]) == (4,), key
-    assert robot.camera_body in [robot.model.body(i).name for i in range(robot.model.nbody)]
+    assert SPEC.camera.body in [robot.model.body(i).name for i in range(robot.model.nbody)]
 
 
 # -- walking -------------------------------------------------------------------------------------

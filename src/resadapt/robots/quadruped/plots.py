@@ -36,7 +36,7 @@ def plot_comparison(series_by_label: dict[str, dict[str, np.ndarray]], path) -> 
         ax_h.plot(first["t"], first["height_cmd"], "k--", lw=0.8, label="command")
     ax_v.set_ylabel("forward speed [m/s]")
     ax_h.set_ylabel("trunk height [m]")
-    ax_tau.set_ylabel("max |joint torque| [N m]")
+    ax_tau.set_ylabel("max |commanded torque| [N m]")
     ax_m.set_ylabel("payload [kg]")
     ax_m.set_xlabel("time [s]")
     for ax in axes:
