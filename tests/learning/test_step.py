@@ -297,3 +297,25 @@ def test_moving_average():
     xs = np.arange(20.0).reshape(10, 2)
     for i, x in enumerate(xs):
         np.testing.assert_allclose(avg.push(x), xs[max(0, i - 2):i + 1].mean(axis=0))
+
+
+def test_settings_layout_matches_the_kernels():
+    from resadapt.learning import _step_kernels as k
+    from resadapt.learning import step as s
+
+    assert (s._P_ROWS, s._P_ALPHA, s._P_HAVE_FILTER, s._P_RATIO, s._P_CHECK, s._P_SIZE) == (
+        k.P_ROWS, k.P_ALPHA, k.P_HAVE_FILTER, k.P_RATIO, k.P_CHECK, k.P_SIZE)
+
+
+def test_fused_and_generic_learning_agree():
+    """A compiled window is labelled and advanced in one kernel; a wrapped one generically."""
+    rng_a, rng_b = np.random.default_rng(12), np.random.default_rng(12)
+    terms = plant(np.random.default_rng(13))
+    fused = make("numba", window=15, filter_alpha=0.7)
+    generic = ResidualStep(ClippedLabels(SlidingWindowRidge(M, D, window=15, ridge=1e-9),
+                                         clip=1e9), M, D, filter_alpha=0.7)
+    assert fused._fused_learn is not None and generic._fused_learn is None
+    a1, b1 = run_loop(fused, rng_a, *terms, 40)
+    a2, b2 = run_loop(generic, rng_b, *terms, 40)
+    np.testing.assert_allclose(a1, a2, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(b1, b2, rtol=1e-9, atol=1e-12)

@@ -1,27 +1,42 @@
 """Compiled hot path of :class:`resadapt.learning.step.ResidualStep` (numba).
 
-Each function has a pure-numpy twin in :mod:`resadapt.learning.step` (``_np_*``), used by the
-``numpy`` backend and by the tests as the reference.
+A kernel call from Python costs about 0.3 us of dispatch plus ~0.05 us per array argument, and
+more per Python scalar, so each control-step call is one kernel and the step's small settings
+travel in one float array ``p`` (layout ``P_*`` below). Each function has a pure-numpy twin in
+:mod:`resadapt.learning.step` (``_np_*``), the reference the tests hold these to.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numba
 import numpy as np
 
+from resadapt.learning._kernels import window_step
 
-@numba.njit(cache=True)
-def label_sample(ydd, a_held, b_held, u_held, scale, rows, alpha, have_filter, out_u,
-                 out_label):
+# layout of the settings array p
+P_ROWS = 0  # learned rows r (the first r of the model's d)
+P_ALPHA = 1  # sample low-pass gain per sample (1: none)
+P_HAVE_FILTER = 2  # 1 once the low-pass holds a sample (0: the next sample restarts it)
+P_RATIO = 3  # symmetric gain check's min ratio (-inf: off)
+P_CHECK = 4  # 1: symmetric gain check fused into correct_model; 0: none here
+P_SIZE = 5
+
+_OPTS = {"cache": True, "error_model": "numpy"}
+
+
+@numba.njit(**_OPTS)
+def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
     """Covariate and label of the held sample; False (outputs untouched) if non-finite.
 
     ``out_u = u_held * scale`` (the learner's units), ``out_label[i] = ydd[i] - (a_held u_held
-    + b_held)[i]`` for the first ``rows`` rows (what the nominal model got wrong). With
-    ``alpha < 1`` both pass through the same first-order low-pass (``out_*`` hold the filter
-    state; ``have_filter`` False restarts it at this sample).
+    + b_held)[i]`` for the first r rows (what the nominal model got wrong). With alpha < 1 both
+    pass through the same first-order low-pass (``out_*`` hold the filter state).
     """
+    rows = int(p[P_ROWS])
+    alpha = p[P_ALPHA]
     m = u_held.shape[0]
     label = np.empty(rows)
     u = np.empty(m)
@@ -29,7 +44,7 @@ def label_sample(ydd, a_held, b_held, u_held, scale, rows, alpha, have_filter, o
         dot = 0.0
         for j in range(m):
             dot += a_held[i, j] * u_held[j]
-        acc = (ydd[i] - dot) - b_held[i]  # the order of ydd - a u - b in numpy
+        acc = (ydd[i] - dot) - b_held[i]
         if not math.isfinite(acc):
             return False
         label[i] = acc
@@ -37,7 +52,7 @@ def label_sample(ydd, a_held, b_held, u_held, scale, rows, alpha, have_filter, o
         u[j] = u_held[j] * scale[j]
         if not math.isfinite(u[j]):
             return False
-    if alpha < 1.0 and have_filter:
+    if alpha < 1.0 and p[P_HAVE_FILTER] != 0.0:
         for i in range(rows):
             out_label[i] += alpha * (label[i] - out_label[i])
         for j in range(m):
@@ -47,14 +62,36 @@ def label_sample(ydd, a_held, b_held, u_held, scale, rows, alpha, have_filter, o
             out_label[i] = label[i]
         for j in range(m):
             out_u[j] = u[j]
+    p[P_HAVE_FILTER] = 1.0
     return True
 
 
-@numba.njit(cache=True)
-def correct_model(a_bar, b_bar, weight, bias, scale, rows, out_a, out_b, keep_a, keep_b):
-    """``out_a = a_bar + weight * scale``, ``out_b = b_bar + bias`` on the first ``rows`` rows
-    (the nominal terms elsewhere); ``keep_* = a_bar, b_bar`` (the sample being formed)."""
+@functools.cache
+def window_learn_kernel(m: int, r: int):
+    """``learn(ydd, a_held, b_held, u_held, scale, p, out_u, out_label, f, s) -> int``: the
+    label of :func:`label_sample` and the sliding-window step on the learner's flat state
+    (f, s) in one call: 1 learned, 0 refused (non-finite), -1 wrong sizes. Sizes m, r are
+    compile-time constants, as in the learner's own kernel."""
+    m, r = int(m), int(r)
+
+    def learn(ydd, a_held, b_held, u_held, scale, p, out_u, out_label, f, s):
+        if not label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
+            return 0
+        return window_step(out_u, out_label, f, s, m, r)
+
+    return numba.njit(**_OPTS)(learn)
+
+
+@numba.njit(**_OPTS)
+def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, keep_a, keep_b):
+    """Corrected model of this step; returns True when the fused gain check failed.
+
+    ``out_a = a_bar + weight * scale``, ``out_b = b_bar + bias`` on the first r rows (the
+    nominal terms elsewhere); ``keep_* = a_bar, b_bar`` (the sample being formed). With the
+    symmetric gain check on (``p[P_CHECK]``) and failed, the fallback is applied here too.
+    """
     d, m = a_bar.shape
+    rows = int(p[P_ROWS])
     for i in range(d):
         keep_b[i] = b_bar[i]
         out_b[i] = b_bar[i]
@@ -65,9 +102,13 @@ def correct_model(a_bar, b_bar, weight, bias, scale, rows, out_a, out_b, keep_a,
         out_b[i] += bias[i]
         for j in range(m):
             out_a[i, j] += weight[i, j] * scale[j]
+    if p[P_CHECK] != 0.0 and not symmetric_gain_passes(keep_a, out_a, p[P_RATIO]):
+        fall_back(out_a, keep_a, u_held, rows, out_b)
+        return True
+    return False
 
 
-@numba.njit(cache=True)
+@numba.njit(**_OPTS)
 def fall_back(a, a_bar, u_held, rows, out_b):
     """The gain check failed: ``out_b += (a - a_bar) u_held`` (the corrected model's value at
     the last input), then ``a = a_bar``."""
@@ -82,7 +123,7 @@ def fall_back(a, a_bar, u_held, rows, out_b):
             a[i, j] = a_bar[i, j]
 
 
-@numba.njit(cache=True)
+@numba.njit(**_OPTS)
 def symmetric_gain_passes(a_bar, a, ratio):
     """Is ``x' a x > ratio x' a_bar x`` for every x != 0?  (Cholesky of sym(a - ratio a_bar).)
 

@@ -20,8 +20,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from resadapt.errors import ConfigError
+from resadapt.errors import ConfigError, ShapeError
 from resadapt.learning._common import as_array, as_vector, load_kernels, positive_int
+from resadapt.learning.window import SlidingWindowRidge
+
+# layout of the kernels' settings array (mirrors _step_kernels.P_*, which needs numba)
+_P_ROWS, _P_ALPHA, _P_HAVE_FILTER, _P_RATIO, _P_CHECK, _P_SIZE = 0, 1, 2, 3, 4, 5
 
 __all__ = ["GainCheck", "MovingAverage", "ResidualStep", "SymmetricGainCheck"]
 
@@ -42,8 +46,8 @@ class SymmetricGainCheck:
         self.min_ratio = float(min_ratio)
         self.backend = backend
         kernels = _load_step_kernels(backend)
-        self._passes = _np_symmetric_gain_passes if kernels is None else \
-            kernels.symmetric_gain_passes
+        self._passes = (_np_symmetric_gain_passes if kernels is None
+                        else kernels.symmetric_gain_passes)
 
     def __call__(self, a_bar: np.ndarray, a: np.ndarray) -> bool:
         return bool(self._passes(a_bar, a, self.min_ratio))
@@ -141,13 +145,23 @@ class ResidualStep:
         self.input_scale = self._scale.copy()
         if not np.all(np.isfinite(self._scale)) or np.any(self._scale == 0.0):
             raise ConfigError(f"input_scale must be finite and non-zero, got {input_scale!r}")
-        kernels = _load_step_kernels(backend)
-        if kernels is None:
-            self._k_label, self._k_correct, self._k_fall_back = (
-                _np_label_sample, _np_correct_model, _np_fall_back)
+        self._kernels = _load_step_kernels(backend)
+        k = self._kernels
+        if k is None:
+            self._k_label, self._k_correct = _np_label_sample, _np_correct_model
         else:
-            self._k_label, self._k_correct, self._k_fall_back = (
-                kernels.label_sample, kernels.correct_model, kernels.fall_back)
+            self._k_label, self._k_correct = k.label_sample, k.correct_model
+        # the small settings the kernels read, in one array (see _step_kernels.P_*)
+        self._p = np.zeros(_P_SIZE)
+        self._p[_P_ROWS] = r
+        self._p[_P_ALPHA] = self._alpha
+        self._p[_P_RATIO] = -np.inf
+        if isinstance(gain_check, SymmetricGainCheck):  # fused into the correct kernel
+            self._p[_P_CHECK] = 1.0
+            self._p[_P_RATIO] = gain_check.min_ratio
+            self._external_check = None
+        else:
+            self._external_check = gain_check
         n_avg = positive_int("label_average", label_average)
         self._avg_u = MovingAverage(m, n_avg) if n_avg > 1 else None
         self._avg_pred = MovingAverage(d, n_avg) if n_avg > 1 else None
@@ -160,7 +174,6 @@ class ResidualStep:
         self.u_held = np.zeros(m)  # the input applied at the last step (physical units)
         self._have_held = False
         self._prev_fresh = True
-        self._have_filter = False
         self.covariate = np.zeros(m)  # the last sample given to the learner (learner units)
         self.label = np.zeros(r)
         self.fallback = False  # this step's corrected gain failed the gain check
@@ -177,9 +190,11 @@ class ResidualStep:
         self.learner = learner
         views = getattr(learner, "parameter_views", None)
         self._views = views() if callable(views) else None
-        # a flat-state learner is advanced by its step function directly (no wrapper call)
-        self._step_fn = getattr(learner, "_step", None)
-        if self._step_fn is not None:
+        # a compiled sliding window is labelled and advanced in one kernel call
+        self._fused_learn = None
+        if (self._kernels is not None and isinstance(learner, SlidingWindowRidge)
+                and learner.resolved_backend == "numba"):
+            self._fused_learn = self._kernels.window_learn_kernel(self._m, self._r)
             self._f, self._s = learner._f, learner._s
 
     def _parameters(self) -> tuple[np.ndarray, np.ndarray]:
@@ -214,31 +229,33 @@ class ResidualStep:
             return False
         if ydd is None:
             return False
-        if ydd.__class__ is not np.ndarray or ydd.shape[0] < self._r:
+        if ydd.__class__ is not np.ndarray or ydd.ndim != 1 or ydd.shape[0] < self._r:
             ydd = as_vector(ydd, self._d, "ydd")
         if self._avg_u is not None:
-            # label = ydd - mean prediction: the averaged sample's a_bar u + b_bar with
-            # u the mean input and b_bar chosen so the product gives the mean prediction
+            # label = ydd - mean prediction: the mean input u, and b_bar chosen so that
+            # a_bar u + b_bar is the mean prediction
             np.dot(a_held, u_mean, out=self._pred)
-            b_eff = pred_mean - self._pred
-            finite = self._k_label(ydd, a_held, b_eff, u_mean, self._scale, self._r,
-                                   self._alpha, self._have_filter, self.covariate, self.label)
-        else:
-            finite = self._k_label(ydd, a_held, b_held, u_held, self._scale, self._r,
-                                   self._alpha, self._have_filter, self.covariate, self.label)
-        if not finite:
+            b_held = pred_mean - self._pred
+            u_held = u_mean
+        if self._fused_learn is not None:
+            r = self._fused_learn(ydd, a_held, b_held, u_held, self._scale, self._p,
+                                  self.covariate, self.label, self._f, self._s)
+            if r > 0:
+                self.learned += 1
+                return True
+            if r < 0:  # sizes the compiled learner was not built for
+                raise ShapeError(f"ydd must have at least {self._r} entries, got {ydd.shape}")
             self.refused += 1
             return False
-        self._have_filter = True
-        if self._step_fn is not None:
-            ok = self._step_fn(self.covariate, self.label, self._f, self._s) > 0
-        else:
-            ok = bool(self.learner.learn_one(self.covariate, self.label))
-        if ok:
-            self.learned += 1
-        else:
+        if not self._k_label(ydd, a_held, b_held, u_held, self._scale, self._p,
+                             self.covariate, self.label):
             self.refused += 1
-        return ok
+            return False
+        if self.learner.learn_one(self.covariate, self.label):
+            self.learned += 1
+            return True
+        self.refused += 1
+        return False
 
     def correct(self, a_bar: np.ndarray, b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The corrected model (a, b) for this step, gain-checked (arrays owned by the step,
@@ -249,13 +266,14 @@ class ResidualStep:
             b_bar = as_vector(b_bar, self._d, "b_bar")
         weight, bias = self._parameters()
         keep_a, keep_b = self._forming
-        self._k_correct(a_bar, b_bar, weight, bias, self._scale, self._r, self.a, self.b,
-                        keep_a, keep_b)
-        check = self.gain_check
-        self.fallback = check is not None and not check(keep_a, self.a)
+        self.fallback = self._k_correct(a_bar, b_bar, weight, bias, self._scale, self._p,
+                                        self.u_held, self.a, self.b, keep_a, keep_b)
+        check = self._external_check
+        if check is not None and not check(keep_a, self.a):
+            self.fallback = True
+            _np_fall_back(self.a, keep_a, self.u_held, self._r, self.b)
         if self.fallback:
             self.fallbacks += 1
-            self._k_fall_back(self.a, keep_a, self.u_held, self._r, self.b)
         return self.a, self.b
 
     def hold(self, u) -> None:
@@ -273,14 +291,14 @@ class ResidualStep:
 
     def restart_filter(self) -> None:
         """Start the sample low-pass afresh at the next learned sample."""
-        self._have_filter = False
+        self._p[_P_HAVE_FILTER] = 0.0
 
     def reset(self) -> None:
         """Forget everything: learner, held sample, filters, counters."""
         self.learner.reset()
         self._have_held = False
         self._prev_fresh = True
-        self._have_filter = False
+        self._p[_P_HAVE_FILTER] = 0.0
         self.u_held[:] = 0.0
         if self._avg_u is not None:
             self._avg_u.reset()
@@ -352,32 +370,39 @@ def _load_step_kernels(backend: str):
 
 # ------------------------------------------------------------------ numpy twins of the kernels
 
-def _np_label_sample(ydd, a_held, b_held, u_held, scale, rows, alpha, have_filter, out_u,
-                     out_label):
+def _np_label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label) -> bool:
+    rows, alpha = int(p[_P_ROWS]), p[_P_ALPHA]
     with np.errstate(invalid="ignore", over="ignore"):
         label = ydd[:rows] - a_held[:rows] @ u_held - b_held[:rows]
         u = u_held * scale
     if not (np.isfinite(label).all() and np.isfinite(u).all()):
         return False
-    if alpha < 1.0 and have_filter:
+    if alpha < 1.0 and p[_P_HAVE_FILTER] != 0.0:
         out_label += alpha * (label - out_label)
         out_u += alpha * (u - out_u)
     else:
         out_label[:] = label
         out_u[:] = u
+    p[_P_HAVE_FILTER] = 1.0
     return True
 
 
-def _np_correct_model(a_bar, b_bar, weight, bias, scale, rows, out_a, out_b, keep_a, keep_b):
+def _np_correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, keep_a,
+                      keep_b) -> bool:
+    rows = int(p[_P_ROWS])
     keep_a[:] = a_bar
     keep_b[:] = b_bar
     out_a[:] = a_bar
     out_b[:] = b_bar
     out_a[:rows] += np.asarray(weight) * scale
     out_b[:rows] += bias
+    if p[_P_CHECK] != 0.0 and not _np_symmetric_gain_passes(keep_a, out_a, p[_P_RATIO]):
+        _np_fall_back(out_a, keep_a, u_held, rows, out_b)
+        return True
+    return False
 
 
-def _np_fall_back(a, a_bar, u_held, rows, out_b):
+def _np_fall_back(a, a_bar, u_held, rows, out_b) -> None:
     out_b[:rows] += (a[:rows] - a_bar[:rows]) @ u_held
     a[:] = a_bar
 
@@ -385,8 +410,9 @@ def _np_fall_back(a, a_bar, u_held, rows, out_b):
 def _np_symmetric_gain_passes(a_bar, a, ratio) -> bool:
     if ratio == -np.inf:
         return True
-    s = a - ratio * a_bar
-    s = 0.5 * (s + s.T)
+    with np.errstate(invalid="ignore", over="ignore"):
+        s = a - ratio * a_bar
+        s = 0.5 * (s + s.T)
     if not np.isfinite(s).all():
         return False
     try:
@@ -394,4 +420,3 @@ def _np_symmetric_gain_passes(a_bar, a, ratio) -> bool:
     except np.linalg.LinAlgError:
         return False
     return True
-
