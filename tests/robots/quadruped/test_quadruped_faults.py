@@ -17,14 +17,14 @@ def test_held_reading_skips_exactly_the_samples_that_span_it():
         robot.control()
         robot.advance()
     seen = learner.n_samples
-    assert seen == 20 and ctrl.skipped_samples == 0
+    assert seen == 20 and robot.residual.skipped == 0
     pattern = [True, False, True, True, False, False, True, True]
     skipped = []
     for fresh in pattern:
         state = robot.estimator.update(ctrl.gait.in_stance)
-        before = ctrl.skipped_samples
+        before = robot.residual.skipped
         ctrl.compute(robot.data.time, state, fresh)
-        skipped.append(ctrl.skipped_samples - before)
+        skipped.append(robot.residual.skipped - before)
         robot.data.ctrl[:] = np.clip(ctrl.tau, -33.5, 33.5)
         robot.advance()
     # a held step and the step after it are not learned; a fresh pair is

@@ -8,8 +8,9 @@ import pytest
 
 from resadapt.control.gait import PeriodicGait
 from resadapt.control.qp import solve_qp
+from resadapt.learning.step import MovingAverage, SymmetricGainCheck
 from resadapt.robots.quadruped import constants as c
-from resadapt.robots.quadruped.estimator import MovingAverage, quat_to_rot
+from resadapt.robots.quadruped.estimator import quat_to_rot
 from resadapt.robots.quadruped.kinematics import foot_jacobians, foot_positions, inverse_kinematics
 from resadapt.robots.quadruped.model import load_plant, set_payload_mass
 from resadapt.robots.quadruped.stance_qp import build_qp, fill_grasp_map
@@ -200,52 +201,31 @@ def _random_model(rng, spread):
 
 
 @pytest.mark.parametrize("spread", [0.1, 0.4, 1.0])
-def test_gain_check_matches_eigenvalues(spread):
-    """gain_is_positive == (min eig of sym(S a S) > ratio), S = a_bar^(-1/2), any rotation."""
-    from resadapt.robots.quadruped.controller import gain_is_positive
-
+def test_gain_check_is_unit_free(spread):
+    """The A1's gain check, sym(a - r a_bar) positive definite, equals "min eig of sym(S a S)
+    > r" with S = a_bar^(-1/2) = blockdiag(sqrt(m) I, R sqrt(I_b) R'), at any orientation."""
     rng = np.random.default_rng(1)
     evals, evecs = np.linalg.eigh(c.NOMINAL_INERTIA_BODY)
     sqrt_inertia = evecs @ np.diag(np.sqrt(evals)) @ evecs.T
     rot = np.zeros((3, 3))
-    work = np.zeros((6, 6))
     outcomes = set()
     for _ in range(40):
         quat_to_rot(rng.normal(size=4), rot)
         a = _random_model(rng, spread)
         a[3:] = np.hstack([rot @ a[3:, :3], rot @ a[3:, 3:] @ rot.T])  # angular rows in world
+        a_bar = _random_model(rng, 0.0)
+        a_bar[3:, 3:] = rot @ a_bar[3:, 3:] @ rot.T
         s = np.zeros((6, 6))
         s[:3, :3] = np.sqrt(c.NOMINAL_MASS_KG) * np.eye(3)
         s[3:, 3:] = rot @ sqrt_inertia @ rot.T
+        np.testing.assert_allclose(s @ a_bar @ s, np.eye(6), atol=1e-12)
         m = s @ a @ s
         lam = np.linalg.eigvalsh(0.5 * (m + m.T))[0]
         for ratio in (0.0, 0.1):
             if abs(lam - ratio) < 1e-9:
                 continue
-            ok = gain_is_positive(a, rot, np.sqrt(c.NOMINAL_MASS_KG), sqrt_inertia, ratio, work)
+            ok = SymmetricGainCheck(ratio)(a_bar, a)
             assert ok == (lam > ratio)
             outcomes.add(ok)
     if spread == 0.4:
         assert outcomes == {True, False}  # the test saw both answers
-
-
-def test_corrected_model_matches_residual_model():
-    """The controller's fast correction equals ResidualModel.correct on scaled inputs."""
-    from resadapt.learning import ResidualModel
-    from resadapt.robots.quadruped.controller import corrected_model
-
-    rng = np.random.default_rng(2)
-    u_scale = 1.0 / np.array([30.0, 30.0, 30.0, 1.5, 1.5, 4.0])
-    for rows in (6, 3):
-        model = ResidualModel(6, rows)
-        for _ in range(150):
-            u = rng.normal(size=6)
-            model.learn(u, rng.normal(size=rows) + u[:rows], np.zeros((rows, 6)), np.zeros(rows))
-        a_bar, b_bar = _random_model(rng, 0.0), np.array([0, 0, -9.81, 0, 0, 0.0])
-        a_r, b_r = model.correct(a_bar[:rows] / u_scale, b_bar[:rows])
-        a, b = np.zeros((6, 6)), np.zeros(6)
-        corrected_model(a_bar, b_bar, model.weight, model.bias, u_scale, rows, a, b)
-        np.testing.assert_allclose(a[:rows], a_r * u_scale, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(b[:rows], b_r, rtol=1e-12)
-        np.testing.assert_array_equal(a[rows:], a_bar[rows:])
-        np.testing.assert_array_equal(b[rows:], b_bar[rows:])

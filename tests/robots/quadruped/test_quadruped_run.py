@@ -67,28 +67,50 @@ def test_residual_learns_last_step_sample():
                                robot.estimator.state.omega_world]))
     for s in (0, 30, 59):
         acc = (vel[s + 1] - vel[s]) / dt
-        np.testing.assert_allclose(u_win[s], u[s] * ctrl.u_scale, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(u_win[s], u[s] * robot.residual.input_scale, rtol=1e-12,
+                                   atol=1e-12)
         np.testing.assert_allclose(y_win[s], acc - (a_bar[s] @ u[s] + b_bar[s]),
                                    rtol=1e-9, atol=1e-9)
 
 
+class _FixedResidual:
+    """A learner stub whose (weight, bias) are given and never change."""
+
+    n_inputs, n_outputs, ready = 6, 6, True
+
+    def __init__(self, weight, bias):
+        self.weight, self.bias = weight, bias
+
+    def learn_one(self, u, label):
+        return True
+
+    def reset(self):
+        pass
+
+
 def test_failed_gain_check_falls_back_to_nominal_gain():
-    """A learned D_res that makes D_bar + D_res indefinite is not used as a gain."""
+    """A learned D_res that makes D_bar + D_res indefinite is not used as a gain: the QP gets
+    the nominal gain, with the corrected model's value at the last input as offset."""
     robot = SPEC.build(SPEC.default_config(), "residual", 0)
-    ctrl = robot.controller
+    ctrl, residual = robot.controller, robot.residual
+    bad = np.zeros((6, 6))
+    bad[2, 2] = -3.0 / residual.input_scale[2] / 11.02  # z gain reversed
+    residual.set_learner(_FixedResidual(bad, np.ones(6)))
     state = robot.estimator.update(ctrl.gait.in_stance)
     ctrl.compute(0.0, state)
-    bad = np.zeros((6, 6))
-    bad[2, 2] = -3.0 / ctrl.u_scale[2] / 11.02  # z gain reversed
-    ctrl._param_views = (bad, np.ones(6))
-    ctrl._prev_u[:] = (0, 0, 100.0, 0, 0, 0)
-    ctrl._corrected_model(state)
-    assert ctrl.model_fallback and ctrl.model_fallbacks == 1
+    u_prev = ctrl.wrench.copy()
+    state = robot.estimator.update(ctrl.gait.in_stance)
+    ctrl.compute(0.002, state)
+    assert ctrl.model_fallback and residual.fallbacks == 2
     np.testing.assert_array_equal(ctrl.a, ctrl.a_bar)
-    # offset = bias + D_res u_prev: the corrected model's value at the last operating point
     expected = ctrl.b_bar + 1.0
-    expected[2] += bad[2, 2] * ctrl.u_scale[2] * 100.0
-    np.testing.assert_allclose(ctrl.b, expected)
+    expected[2] += bad[2, 2] * residual.input_scale[2] * u_prev[2]
+    np.testing.assert_allclose(ctrl.b, expected, rtol=1e-12)
+
+
+def test_unknown_controller_raises_naming_the_valid_ones():
+    with pytest.raises(UnknownChoiceError, match="nominal, residual"):
+        SPEC.build(SPEC.default_config(), "residul", 0)
 
 
 def test_same_seed_same_run():

@@ -13,6 +13,19 @@ JOINT_NAMES = tuple(f"{leg}_{j}_joint" for leg in LEG_NAMES for j in ("hip", "th
 N_LEGS = 4
 N_JOINTS = 12
 
+# --- the plant's MuJoCo state: a free joint, then the 12 leg joints in LEG_NAMES order -------
+# qpos: trunk position [m] (3, world), trunk orientation (unit quaternion w, x, y, z), joints
+QPOS_TRUNK_POS = slice(0, 3)
+QPOS_TRUNK_QUAT = slice(3, 7)
+QPOS_JOINTS = slice(7, 19)  # [rad]
+IZ = 2  # qpos index of the trunk height
+# qvel: trunk linear velocity [m/s] (world), angular velocity [rad/s] (trunk frame), joints
+QVEL_TRUNK_LINEAR = slice(0, 3)
+QVEL_TRUNK_ANGULAR = slice(3, 6)
+QVEL_JOINTS = slice(6, 18)  # [rad/s]
+# the same as start indices, for compiled kernels that read qpos / qvel whole
+IQUAT, IJOINT_POS, IJOINT_VEL, IOMEGA = 3, 7, 6, 3
+
 # --- kinematics [m] -----------------------------------------------------------------------
 HIP_OFFSETS_BODY = np.array(
     [[0.183, -0.047, 0.0], [0.183, 0.047, 0.0], [-0.183, -0.047, 0.0], [-0.183, 0.047, 0.0]]

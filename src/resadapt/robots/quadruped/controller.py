@@ -9,15 +9,18 @@ Per control step (500 Hz), given the estimated :class:`BaseState`:
 2. ``pdd_des`` from PD on height, tilt and velocities (motion_imitation's gains), clipped;
 3. stance forces from the QP with the nominal single-rigid-body model corrected by the
    residual, ``a = a_bar + D_res``, ``b = b_bar - g_res`` (eq. 24), with the joint-torque
-   limit as QP constraints; swing legs follow Raibert targets through IK and joint PD;
+   limit as QP constraints; a corrected gain that fails the gain check (``sym(a - r a_bar)``
+   not positive definite, r = ``min_gain_ratio``) is replaced by the nominal gain with the
+   corrected model's value at the last input as offset; swing legs follow Raibert targets
+   through IK and joint PD;
 4. torques ``tau = J' R' (-f)`` on stance legs, PD on swing legs.
 
 ``learn="linear"`` learns only the three linear rows (paper IV-C, hardware): the angular rows
 keep the nominal model.
 
-The learner sees ``u`` in the units ``covariate_scale`` ([N] for forces, [N m] for moments;
-``u_scale`` is their inverse), so its single ridge constant acts per column as
-``ridge * unit^2`` in physical units; docs/quadruped.md says how both were chosen.
+The residual's learner sees ``u`` in the units ``covariate_scale`` ([N] for forces, [N m] for
+moments; the step's ``input_scale`` is their inverse), so its single ridge constant acts per
+column as ``ridge * unit^2`` in physical units; docs/quadruped.md says how both were chosen.
 """
 
 from __future__ import annotations
@@ -28,10 +31,11 @@ import numpy as np
 from numba import njit
 
 from resadapt.control.gait import PeriodicGait
+from resadapt.learning.step import ResidualStep
 
 from .config import QuadrupedConfig
 from .constants import FOOT_RADIUS_M, GRAVITY, NOMINAL_INERTIA_BODY, NOMINAL_MASS_KG
-from .estimator import BaseState, MovingAverage
+from .estimator import BaseState
 from .stance_qp import StanceForceQP
 from .swing import NEUTRAL_FEET_BODY, swing_torques
 
@@ -80,70 +84,6 @@ def desired_accel(rot, height, v_world, omega_world, yaw, height_cmd, v_cmd_h, w
 
 
 @njit(cache=True)
-def corrected_model(a_bar, b_bar, weight, bias, u_scale, rows, out_a, out_b):
-    """``out_a = a_bar + D_res``, ``out_b = b_bar + bias`` on the first ``rows`` rows.
-
-    ``weight`` (rows x 6) is in the learner's units (per ``u_scale``-scaled input), so
-    ``D_res[i, j] = weight[i, j] * u_scale[j]``.
-    """
-    for i in range(6):
-        out_b[i] = b_bar[i]
-        for j in range(6):
-            out_a[i, j] = a_bar[i, j]
-    for i in range(rows):
-        out_b[i] += bias[i]
-        for j in range(6):
-            out_a[i, j] += weight[i, j] * u_scale[j]
-
-
-@njit(cache=True)
-def scale_sample(u, a, u_scale, out_u, out_a):
-    """The learner's units: ``out_u = u * u_scale``, ``out_a = a / u_scale`` (per column)."""
-    for j in range(6):
-        out_u[j] = u[j] * u_scale[j]
-    for i in range(6):
-        for j in range(6):
-            out_a[i, j] = a[i, j] / u_scale[j]
-
-
-@njit(cache=True)
-def gain_is_positive(a, rot, sqrt_mass, sqrt_inertia_body, min_ratio, work):
-    """Is the symmetric part of ``S a S`` minus ``min_ratio I`` positive definite?
-
-    ``S = a_bar^(-1/2) = blockdiag(sqrt(m) I, R sqrt(I_b) R')`` makes the test unit-free (the
-    nominal model gives the identity). Decided by a 6 x 6 Cholesky in ``work`` (6, 6).
-    """
-    s = np.zeros((6, 6))
-    for i in range(3):
-        s[i, i] = sqrt_mass
-        for j in range(3):
-            v = 0.0
-            for k in range(3):
-                for m in range(3):
-                    v += rot[i, k] * sqrt_inertia_body[k, m] * rot[j, m]
-            s[3 + i, 3 + j] = v
-    sa = s @ a @ s
-    for i in range(6):
-        for j in range(6):
-            work[i, j] = 0.5 * (sa[i, j] + sa[j, i])
-        work[i, i] -= min_ratio
-    for j in range(6):
-        d = work[j, j]
-        for k in range(j):
-            d -= work[j, k] * work[j, k]
-        if not d > 0.0:
-            return False
-        d = math.sqrt(d)
-        work[j, j] = d
-        for i in range(j + 1, 6):
-            v = work[i, j]
-            for k in range(j):
-                v -= work[i, k] * work[j, k]
-            work[i, j] = v / d
-    return True
-
-
-@njit(cache=True)
 def stance_torques(contact, jac, rot, forces, out_tau):
     """tau_leg = J' R' (-f_leg) for stance legs: the foot pushes the ground with -f."""
     for leg in range(4):
@@ -161,10 +101,16 @@ def stance_torques(contact, jac, rot, forces, out_tau):
 
 
 class TrotController:
-    """Computes joint torques from a :class:`BaseState`; holds the residual when learning."""
+    """Computes joint torques from a :class:`BaseState`; learns through ``residual`` if given.
 
-    def __init__(self, config: QuadrupedConfig, dt: float, residual=None, accel=None,
-                 learn_rows: int = 6, label_window: int = 1):
+    ``residual`` (a :class:`~resadapt.learning.step.ResidualStep` over the 6 wrench inputs and
+    6 accelerations, or None for the nominal controller) holds the sample of the last step
+    and corrects the nominal model; ``accel`` differences the estimated velocities into the
+    measured acceleration that labels it.
+    """
+
+    def __init__(self, config: QuadrupedConfig, dt: float,
+                 residual: ResidualStep | None = None, accel=None):
         gains, gait = config.gains, config.gait
         self.config = config
         self.dt = float(dt)
@@ -181,9 +127,6 @@ class TrotController:
         self.swing_kd = np.array([gait.swing_kd * 0.5, gait.swing_kd, gait.swing_kd])
         self.inv_mass = 1.0 / NOMINAL_MASS_KG
         self.inv_inertia_body = np.linalg.inv(NOMINAL_INERTIA_BODY)
-        self._sqrt_mass = math.sqrt(NOMINAL_MASS_KG)
-        evals, evecs = np.linalg.eigh(NOMINAL_INERTIA_BODY)
-        self._sqrt_inertia_body = evecs @ np.diag(np.sqrt(evals)) @ evecs.T
         self.height_cmd = float(config.height)
         self.v_cmd_h = np.array([config.command.vx, config.command.vy])
         self.wz_cmd = float(config.command.wz)
@@ -191,8 +134,7 @@ class TrotController:
         # work arrays
         self.a_bar = np.zeros((6, 6))
         self.b_bar = np.zeros(6)
-        self.a = np.zeros((6, 6))  # model used by the QP this step
-        self.b = np.zeros(6)
+        self.a, self.b = self.a_bar, self.b_bar  # the model the QP used this step
         self.pdd_des = np.zeros(6)
         self.tau = np.zeros(12)
         self.q_des = np.zeros(12)
@@ -201,44 +143,27 @@ class TrotController:
         self.swing = np.zeros(4, dtype=bool)
         self.wrench = np.zeros(6)  # u = G f of this step
         self.qp_failures = 0
-        self.last_accel = np.full(6, np.nan)
-        # residual
+        self.last_accel = np.full(6, np.nan)  # the acceleration of the last labelled sample
         self.residual = residual
         self.accel = accel
-        self.learn_rows = int(learn_rows)
-        self.u_scale = 1.0 / np.array(config.covariate_scale, dtype=float)
-        self.min_gain_ratio = float(config.min_gain_ratio)
-        self.model_fallbacks = 0  # steps where D_bar + D_res failed the gain check
-        self.model_fallback = False  # this step
         self.velocity6 = np.zeros(6)
-        self._u_scaled = np.zeros(6)
-        self._a_scaled = np.zeros((6, 6))
-        self._b_eff = np.zeros(6)
-        self._prev_u = np.zeros(6)
-        self._prev_a = np.zeros((6, 6))
-        self._prev_b = np.zeros(6)
-        self._have_prev = False
-        self._prev_ok = True  # the last step's sensor reading was fresh (not held)
         self._nan6 = np.full(6, np.nan)
-        self.skipped_samples = 0  # samples not learned because they span a held reading
-        self._chol = np.zeros((6, 6))
-        views = getattr(getattr(residual, "learner", None), "parameter_views", None)
-        self._param_views = views() if callable(views) else None
-        # When the velocity estimate is a moving average (Kalman estimator), its difference is
-        # the window's mean acceleration: average u and the nominal prediction alike.
-        self._avg_u = MovingAverage(6, label_window) if label_window > 1 else None
-        self._avg_pred = MovingAverage(6, label_window) if label_window > 1 else None
+        self._prev_fresh = True
+
+    @property
+    def model_fallback(self) -> bool:
+        """This step's corrected gain failed the gain check (the QP used the nominal gain)."""
+        return self.residual is not None and self.residual.fallback
 
     def reset_swing_starts(self, state: BaseState) -> None:
         self.start_h[:] = state.foot_body @ state.heading_from_body.T
 
     def _learn(self, state: BaseState, sample_ok: bool = True) -> None:
-        """Learn the sample of the last step (see the module docstring for the timing).
+        """Measure the acceleration over the last step and learn the held sample with it.
 
         ``sample_ok`` False: this step's reading was held (sensor fault). The velocity is not
-        differenced, and the samples whose acceleration spans the held reading (this one and
-        the next) are skipped, counted in ``skipped_samples``; the label averages (Kalman
-        estimator) still advance so they stay aligned with the velocity average.
+        differenced, and the residual skips the samples whose acceleration spans the held
+        reading (this one and the next).
         """
         if sample_ok:
             self.velocity6[:3] = state.v_world
@@ -246,52 +171,10 @@ class TrotController:
             acc = self.accel.update(self.velocity6)
         else:
             acc = self.accel.update(self._nan6)  # refused: the next difference spans the gap
-        fresh = sample_ok and self._prev_ok
-        self._prev_ok = sample_ok
-        if not self._have_prev:
-            return
-        r = self.learn_rows
-        u, b_eff = self._prev_u, self._prev_b
-        if self._avg_u is not None:
-            pred = self._prev_a @ self._prev_u + self._prev_b
-            u = self._avg_u.push(self._prev_u)
-            pred_avg = self._avg_pred.push(pred)
-            np.subtract(pred_avg, self._prev_a @ u, out=self._b_eff)
-            b_eff = self._b_eff
-        if not fresh:
-            self.skipped_samples += 1
-            return
-        if acc is None:
-            return
-        self.last_accel[:] = acc
-        scale_sample(u, self._prev_a, self.u_scale, self._u_scaled, self._a_scaled)
-        self.residual.learn(self._u_scaled, acc[:r], self._a_scaled[:r], b_eff[:r])
-
-    def _residual_params(self):
-        if self._param_views is not None:
-            return self._param_views
-        return self.residual.weight, self.residual.bias
-
-    def _corrected_model(self, state: BaseState) -> None:
-        """``a = a_bar + D_res``, ``b = b_bar - g_res`` (eq. 24), or the documented fallback.
-
-        Fallback, when the gain check fails (the symmetric part of the normalized
-        ``D_bar + D_res`` not positive definite with margin ``min_gain_ratio``): the nominal
-        gain, with the residual's prediction at the last operating point as offset,
-        ``b = b_bar + D_res u_prev + bias`` (the corrected model's value there). Counted in
-        ``model_fallbacks``; with the default units and ridge it triggers on about 1 % of the
-        steps, all in the first 0.2 s after the window fills or near the ramp's 50 kg.
-        """
-        r = self.learn_rows
-        weight, bias = self._residual_params()
-        corrected_model(self.a_bar, self.b_bar, weight, bias, self.u_scale, r, self.a, self.b)
-        self.model_fallback = not gain_is_positive(self.a, state.rot, self._sqrt_mass,
-                                                   self._sqrt_inertia_body,
-                                                   self.min_gain_ratio, self._chol)
-        if self.model_fallback:
-            self.model_fallbacks += 1
-            self.b[:r] += (self.a[:r] - self.a_bar[:r]) @ self._prev_u
-            self.a[:] = self.a_bar
+        if acc is not None and sample_ok and self._prev_fresh:
+            self.last_accel[:] = acc
+        self._prev_fresh = sample_ok
+        self.residual.learn(acc, sample_ok)
 
     def _schedule(self, t: float, state: BaseState) -> None:
         """Gait phase at ``t``; latch the lift-off foot positions of legs starting a swing."""
@@ -329,26 +212,20 @@ class TrotController:
         self._schedule(t, state)
         contact = self.gait.in_stance
         self._nominal(state)
-        if self.residual is not None:
+        residual = self.residual
+        if residual is not None:
             self._learn(state, sample_ok)
-            self._corrected_model(state)
-            a, b = self.a, self.b
-        else:
-            a, b = self.a_bar, self.b_bar
+            self.a, self.b = residual.correct(self.a_bar, self.b_bar)
         desired_accel(state.rot, state.height_m, state.v_world, state.omega_world, state.yaw,
                       self.height_cmd, self.v_cmd_h, self.wz_cmd, self.kp, self.kd, self.max_acc,
                       self.pdd_des)
-        result = self.qp.solve(a, b, state.foot_world, contact, self.pdd_des, state.jac,
-                               state.rot)
+        result = self.qp.solve(self.a, self.b, state.foot_world, contact, self.pdd_des,
+                               state.jac, state.rot)
         if not result.found:
             self.qp_failures += 1
         forces = self.qp.forces
         self.wrench[:] = self.qp.G @ forces
         self._legs(state, contact, forces)
-        # This step's sample, learned at the next step once its acceleration is measured.
-        if self.residual is not None:
-            self._prev_u[:] = self.wrench
-            self._prev_a[:] = self.a_bar
-            self._prev_b[:] = self.b_bar
-            self._have_prev = True
+        if residual is not None:
+            residual.hold(self.wrench)  # learned at the next step, once its pdd is measured
         return self.tau

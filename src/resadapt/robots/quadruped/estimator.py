@@ -23,7 +23,17 @@ import math
 import numpy as np
 from numba import njit
 
-from .constants import FOOT_RADIUS_M
+from resadapt.learning.step import MovingAverage
+
+from .constants import (
+    FOOT_RADIUS_M,
+    IZ,
+    QPOS_JOINTS,
+    QPOS_TRUNK_QUAT,
+    QVEL_JOINTS,
+    QVEL_TRUNK_ANGULAR,
+    QVEL_TRUNK_LINEAR,
+)
 from .kinematics import legs_fk_jac
 
 # Noise standard deviations at sensor_noise = 1 (per 2 ms sample).
@@ -118,11 +128,6 @@ class BaseState:
         self.foot_world = np.zeros((4, 3))  # same vectors in world axes
         self.jac = np.zeros((4, 3, 3))  # d foot_body / d q_leg
 
-    @property
-    def roll_pitch(self) -> tuple[float, float]:
-        r = self.rot
-        return math.atan2(r[2, 1], r[2, 2]), -math.asin(max(-1.0, min(1.0, r[2, 0])))
-
 
 class GroundTruthEstimator:
     """Reads the simulator's state exactly (the paper's simulation setting)."""
@@ -139,38 +144,15 @@ class GroundTruthEstimator:
     def update(self, contact) -> BaseState:
         d, st = self.data, self.state
         qpos, qvel = d.qpos, d.qvel
-        st.q[:] = qpos[7:19]
-        st.qd[:] = qvel[6:18]
-        st.omega_body[:] = qvel[3:6]
-        st.yaw = _kinematic_state(qpos[3:7], st.omega_body, st.q, st.rot, st.omega_world,
-                                  st.foot_body, st.jac, st.foot_world, st.heading_from_body)
-        st.v_world[:] = qvel[0:3]
-        st.height_m = float(qpos[2])
+        st.q[:] = qpos[QPOS_JOINTS]
+        st.qd[:] = qvel[QVEL_JOINTS]
+        st.omega_body[:] = qvel[QVEL_TRUNK_ANGULAR]
+        st.yaw = _kinematic_state(qpos[QPOS_TRUNK_QUAT], st.omega_body, st.q, st.rot,
+                                  st.omega_world, st.foot_body, st.jac, st.foot_world,
+                                  st.heading_from_body)
+        st.v_world[:] = qvel[QVEL_TRUNK_LINEAR]
+        st.height_m = float(qpos[IZ])
         return st
-
-
-class MovingAverage:
-    """Mean of the last ``window`` vectors (running sum, re-summed once per window)."""
-
-    def __init__(self, n: int, window: int):
-        self.window = int(window)
-        self.buffer = np.zeros((self.window, n))
-        self.total = np.zeros(n)
-        self.count = 0
-        self.head = 0
-        self.mean = np.zeros(n)
-
-    def push(self, x) -> np.ndarray:
-        old = self.buffer[self.head]
-        self.total -= old
-        old[:] = x
-        self.total += old
-        self.head = (self.head + 1) % self.window
-        self.count = min(self.count + 1, self.window)
-        if self.head == 0:
-            self.total[:] = self.buffer.sum(axis=0) if self.count == self.window else self.total
-        self.mean[:] = self.total / self.count
-        return self.mean
 
 
 class KalmanEstimator:
@@ -198,7 +180,6 @@ class KalmanEstimator:
         self.filter_v = np.zeros(3)
         self.filter_p = 0.1  # scalar: the three axes are decoupled and identical
         self.average = MovingAverage(3, window)
-        self.v_filtered = self.filter_v  # KF output before the moving average
         self._quat = np.zeros(4)
         self._odo = np.zeros(3)
         self._acc_world = np.zeros(3)
@@ -207,18 +188,15 @@ class KalmanEstimator:
     def reset(self) -> None:
         self.filter_v[:] = 0.0
 
-    def _noise(self, std: float, n: int):
-        return self.rng.normal(0.0, std * self.noise_scale, n) if self.noise_scale > 0 else 0.0
-
     def update(self, contact) -> BaseState:
         d, st = self.data, self.state
         s = self.noise_scale
         # Sensors.
-        st.q[:] = d.qpos[7:19]
-        st.qd[:] = d.qvel[6:18]
+        st.q[:] = d.qpos[QPOS_JOINTS]
+        st.qd[:] = d.qvel[QVEL_JOINTS]
         gyro = d.sensordata[self._gyro_adr: self._gyro_adr + 3]
         acc = d.sensordata[self._acc_adr: self._acc_adr + 3]
-        self._quat[:] = d.qpos[3:7]
+        self._quat[:] = d.qpos[QPOS_TRUNK_QUAT]
         st.omega_body[:] = gyro
         if s > 0:
             noise = self.rng.normal(0.0, 1.0, 33) * s
@@ -253,5 +231,5 @@ class KalmanEstimator:
                 h -= st.foot_world[leg, 2]
         if n:
             self._h_last = h / n + FOOT_RADIUS_M
-        st.height_m = self._h_last if self._h_last is not None else float(d.qpos[2])
+        st.height_m = self._h_last if self._h_last is not None else float(d.qpos[IZ])
         return st

@@ -14,11 +14,15 @@ import math
 import mujoco
 import numpy as np
 
+from resadapt.errors import UnknownChoiceError
+from resadapt.learning import FiniteDifferenceAccel, make_learner
+from resadapt.learning.step import ResidualStep, SymmetricGainCheck
+from resadapt.robots.spec import CONTROLLERS
 from resadapt.sim.faults import SampleAccounting
 from resadapt.sim.push import Pusher
 
 from .config import QuadrupedConfig
-from .constants import FOOT_RADIUS_M, TORQUE_LIMIT_NM
+from .constants import FOOT_RADIUS_M, IZ, QPOS_JOINTS, QPOS_TRUNK_QUAT, TORQUE_LIMIT_NM
 from .controller import TrotController
 from .estimator import GroundTruthEstimator, KalmanEstimator
 from .kinematics import inverse_kinematics
@@ -50,6 +54,8 @@ class QuadrupedRobot(SampleAccounting):
     camera_body = "trunk"
 
     def __init__(self, config: QuadrupedConfig, controller: str, seed: int):
+        if controller not in CONTROLLERS:
+            raise UnknownChoiceError("quadruped controller", controller, CONTROLLERS)
         self.config = config
         self.controller_name = controller
         self.rng = np.random.default_rng(seed)
@@ -70,17 +76,11 @@ class QuadrupedRobot(SampleAccounting):
         set_payload_mass(m, self.payload_id, self.payload_mass)
         self._init_pose()
 
-        residual, accel, rows = None, None, 6
+        residual, accel = None, None
         if controller == "residual":
-            from resadapt.learning import FiniteDifferenceAccel, ResidualModel, make_learner
-
-            rows = 3 if config.learn == "linear" else 6
-            residual = ResidualModel(6, rows, make_learner(config.learner, 6, rows))
-            accel = FiniteDifferenceAccel(6, CONTROL_PERIOD_S)
+            residual, accel = _residual_step(config), FiniteDifferenceAccel(6, CONTROL_PERIOD_S)
         self.residual = residual
-        label_window = config.estimator_window if config.estimator == "kalman" else 1
-        self.controller = TrotController(config, CONTROL_PERIOD_S, residual, accel, rows,
-                                         label_window)
+        self.controller = TrotController(config, CONTROL_PERIOD_S, residual, accel)
         # Sensors: the simulator's data itself, or a fault-injecting guard's held snapshot.
         self.sensors = None
         sensed = self.data
@@ -113,20 +113,15 @@ class QuadrupedRobot(SampleAccounting):
         feet[:, 2] = -(h - FOOT_RADIUS_M)
         d = self.data
         d.qpos[:] = 0.0
-        d.qpos[2] = h
-        d.qpos[3] = 1.0
-        d.qpos[7:19] = inverse_kinematics(feet)
+        d.qpos[IZ] = h
+        d.qpos[QPOS_TRUNK_QUAT] = (1.0, 0.0, 0.0, 0.0)
+        d.qpos[QPOS_JOINTS] = inverse_kinematics(feet)
         d.qvel[:] = 0.0
         mujoco.mj_forward(self.model, d)
 
     @property
     def qp_failures(self) -> int:
         return self.controller.qp_failures
-
-    @property
-    def skipped_samples(self) -> int:
-        """Learning samples the controller left out because they span a held reading."""
-        return int(self.controller.skipped_samples)
 
     # -- profiling -------------------------------------------------------------------------
     def enable_profiling(self) -> None:
@@ -144,7 +139,8 @@ class QuadrupedRobot(SampleAccounting):
         p.wrap(ctrl, "_nominal", "nominal_model")
         if self.residual is not None:
             p.wrap(ctrl, "_learn", "learner")
-            p.wrap(ctrl, "_corrected_model", "learner")
+            p.wrap(self.residual, "correct", "learner")
+            p.wrap(self.residual, "hold", "learner")
         p.wrap(ctrl.qp, "build", "qp_build")
         p.wrap(ctrl.qp, "solve", "qp_solve")  # exclusive of its build
         p.wrap(ctrl, "_legs", "legs")
@@ -153,9 +149,10 @@ class QuadrupedRobot(SampleAccounting):
     def timing_breakdown_us(self) -> dict[str, float] | None:
         """Median [us] per phase of the profiled control steps, or None if not profiled.
 
-        Phases: estimation (sensor guard and estimator), gait, nominal_model, learner (label,
-        update and corrected model), qp_build, qp_solve, legs (swing PD and stance torques),
-        other (desired accelerations, bookkeeping) and control (the whole step).
+        Phases: estimation (sensor guard and estimator), gait, nominal_model, learner
+        (acceleration, label, update, corrected model and gain check), qp_build, qp_solve,
+        legs (swing PD and stance torques), other (desired accelerations, bookkeeping) and
+        control (the whole step).
         """
         return None if self.profiler is None else self.profiler.medians_us()
 
@@ -186,8 +183,8 @@ class QuadrupedRobot(SampleAccounting):
         d = self.data
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             return "state diverged (non-finite)"
-        if d.qpos[2] < FALL_HEIGHT_M:
-            return f"trunk height {d.qpos[2]:.3f} m below {FALL_HEIGHT_M} m"
+        if d.qpos[IZ] < FALL_HEIGHT_M:
+            return f"trunk height {d.qpos[IZ]:.3f} m below {FALL_HEIGHT_M} m"
         roll, pitch = self._roll_pitch()
         if abs(roll) > FALL_TILT_RAD or abs(pitch) > FALL_TILT_RAD:
             return f"trunk tilted (roll {roll:.2f}, pitch {pitch:.2f} rad)"
@@ -198,7 +195,7 @@ class QuadrupedRobot(SampleAccounting):
         return None
 
     def _roll_pitch(self) -> tuple[float, float]:
-        w, x, y, z = self.data.qpos[3:7]
+        w, x, y, z = self.data.qpos[QPOS_TRUNK_QUAT]
         roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
         pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
         return roll, pitch
@@ -228,7 +225,7 @@ class QuadrupedRobot(SampleAccounting):
         rec["vx_cmd"] = self.config.command.vx
         rec["vx_est"] = c * state.v_world[0] + s * state.v_world[1]
         rec["wz"] = state.omega_world[2]
-        rec["height"] = d.qpos[2]
+        rec["height"] = d.qpos[IZ]
         rec["height_cmd"] = self.config.height
         rec["height_est"] = state.height_m
         rec["roll"] = roll
@@ -243,12 +240,11 @@ class QuadrupedRobot(SampleAccounting):
         rec["qp_found"] = 1.0 if ctrl.qp.last_found else 0.0
         if self.pusher is not None:
             rec["push_force"] = self.pusher.force
-        if self.residual is not None:
-            w, b = ctrl._residual_params()  # views: no copies on the hot path
-            rec["residual_weight_norm"] = float(np.sqrt((w * w).sum()))
-            rec["residual_bias_norm"] = float(np.sqrt((b * b).sum()))
-            rec["residual_bias"][: b.shape[0]] = b
-            rec["model_fallback"] = 1.0 if ctrl.model_fallback else 0.0
+        residual = self.residual
+        if residual is not None:
+            rec["residual_weight_norm"], rec["residual_bias_norm"] = residual.parameter_norms()
+            rec["residual_bias"] = residual.b_res()
+            rec["model_fallback"] = 1.0 if residual.fallback else 0.0
 
     def record(self) -> dict:
         """This step's channels, filled here (after ``control``, outside its timed call)."""
@@ -298,6 +294,23 @@ def _payload_at_rated_torque(series: dict[str, np.ndarray]) -> float:
     if not hit.any():
         return math.nan
     return float(series["payload_mass"][int(np.argmax(hit))])
+
+
+def _residual_step(config: QuadrupedConfig) -> ResidualStep:
+    """The online residual of the single-rigid-body model: 6 wrench inputs, 6 accelerations,
+    learned on all 6 rows or (``learn="linear"``) the 3 linear ones; the learner's inputs in
+    ``covariate_scale`` units; the gain check ``sym(a - min_gain_ratio a_bar)`` positive
+    definite (a_bar = blockdiag(I/m, R I^-1 R') is, so the test is unit-free). With the
+    Kalman estimator the measured velocity is a moving average over ``estimator_window``
+    steps, so its difference is the window's mean acceleration: the label averages the
+    inputs and nominal predictions over the same window."""
+    rows = 3 if config.learn == "linear" else 6
+    return ResidualStep(
+        make_learner(config.learner, 6, rows), 6, 6, learned_rows=rows,
+        input_scale=1.0 / np.array(config.covariate_scale, dtype=float),
+        gain_check=SymmetricGainCheck(config.min_gain_ratio),
+        label_average=config.estimator_window if config.estimator == "kalman" else 1,
+    )
 
 
 def build(config: QuadrupedConfig, controller: str, seed: int) -> QuadrupedRobot:
