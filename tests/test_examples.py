@@ -14,6 +14,9 @@ EXPECTED = {  # what each example's output must show
     "02_arm_payload.py": ("nominal: rms tracking error 0.7", "residual: rms tracking error 0.0"),
     "03_quadruped_payload.py": ("nominal: fell at", "residual: walked 10 s"),
     "04_biped_mass2x.py": ("nominal: fell at", "residual: walked 5 s", "figure:"),
+    "05_residual_in_your_controller.py": ("nominal:  rms tracking error 0.0",
+                                          "residual: rms tracking error 0.00",
+                                          "skipped across lost readings"),
 }
 
 

@@ -3,6 +3,9 @@
     SlidingWindowRidge        exact ridge regression on the last k samples (the paper's learner)
     RecursiveLeastSquares     exponential-forgetting alternative under the same protocol
     BatchedSlidingWindowRidge N independent window learners with a leading robot axis
+    ResidualStep              the per-step loop of any controller: learn the held sample,
+                              correct a_bar, b_bar, check the corrected gain, hold the input
+    SymmetricGainCheck        the gain check for symmetric positive definite nominal gains
     ResidualModel             a_bar + W, b_bar + b for any nominal model; learns from ydd
     FiniteDifferenceAccel     acceleration from measured velocities
     make_learner              a learner from a LearnerConfig
@@ -17,6 +20,7 @@ from resadapt.learning.factory import make_learner
 from resadapt.learning.residual import ResidualModel
 from resadapt.learning.rls import RecursiveLeastSquares
 from resadapt.learning.settings import LearnerConfig
+from resadapt.learning.step import ResidualStep, SymmetricGainCheck
 from resadapt.learning.window import SlidingWindowRidge
 
 __all__ = [
@@ -25,6 +29,8 @@ __all__ = [
     "LearnerConfig",
     "RecursiveLeastSquares",
     "ResidualModel",
+    "ResidualStep",
     "SlidingWindowRidge",
+    "SymmetricGainCheck",
     "make_learner",
 ]
