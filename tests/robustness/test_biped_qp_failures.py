@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 import resadapt.robots.biped.clf_qp as clf_qp
-from resadapt.control.qp import QPResult
 from resadapt.errors import UnknownChoiceError
 from resadapt.experiments.run import RunRequest, execute
 from resadapt.robots.biped import SPEC as BIPED
@@ -17,7 +16,7 @@ from resadapt.robots.biped.dynamics import stance_dofs
 def _io_linearisation(robot, eta, a, b):
     """docs/biped.md: the clipped I/O linearisation with the RES-CLF's LQR gain,
     u = a^-1 (-K eta - b)."""
-    u = np.linalg.solve(a, -robot.qp.clf.K_eps @ eta - b)
+    u = np.linalg.solve(a, -robot.controller.qp.clf.K_eps @ eta - b)
     return np.clip(u, -robot.config.torque_limit, robot.config.torque_limit)
 
 
@@ -29,11 +28,12 @@ def _motor_order(u, stance):
 
 @pytest.mark.parametrize("controller", ["nominal", "residual"])
 def test_every_qp_failing_walks_on_the_fallback(monkeypatch, controller):
-    monkeypatch.setattr(clf_qp, "solve_qp", lambda qp, solver="daqp": QPResult(False, None, 0.0))
+    monkeypatch.setattr(daqp, "solve", lambda *args: (np.zeros(5), 0.0, -1, {}))
     commands = []
 
     def hook(robot):
-        fallback = robot.qp.fallback
+        qp = robot.controller.qp
+        fallback = qp.fallback
 
         def spy(eta, a, b):
             u = fallback(eta, a, b)
@@ -41,7 +41,7 @@ def test_every_qp_failing_walks_on_the_fallback(monkeypatch, controller):
             commands.append((u.copy(), robot.stance))
             return u
 
-        robot.qp.fallback = spy
+        qp.fallback = spy
 
     out = execute(RunRequest("biped", controller, "nominal", {}, 1.0), on_build=hook)
     s = out.summary
@@ -53,21 +53,18 @@ def test_every_qp_failing_walks_on_the_fallback(monkeypatch, controller):
     np.testing.assert_array_equal(out.series["torque"], applied)
     assert np.all(np.abs(applied) <= out.config.torque_limit)
     # the smoothing term's last input is the command that was applied
-    np.testing.assert_array_equal(out.robot.qp.u_prev, commands[-1][0])
+    np.testing.assert_array_equal(out.robot.controller.qp.u_prev, commands[-1][0])
 
 
-@pytest.mark.parametrize("failure", ["raises in wrapper", "daqp raises", "daqp exitflag",
-                                     "nan solution"])
+@pytest.mark.parametrize("failure", ["daqp raises", "daqp exitflag", "nan solution"])
 def test_intermittent_failures_are_counted_and_never_raised(monkeypatch, failure):
-    """Every other QP fails: in the biped's call (ClfQp.solve -> solve_qp raising), or in
-    DAQP itself (raising, a failure exit flag, a non-finite solution)."""
+    """Every other QP fails in DAQP: raising, a failure exit flag, a non-finite solution."""
 
     def boom(*args, **kwargs):
         raise RuntimeError("solver crashed")
 
-    owner, name = (clf_qp, "solve_qp") if failure == "raises in wrapper" else (daqp, "solve")
-    real = getattr(owner, name)
-    bad = {"raises in wrapper": boom, "daqp raises": boom,
+    real = daqp.solve
+    bad = {"daqp raises": boom,
            "daqp exitflag": lambda *a: (np.zeros(5), 0.0, -1, {}),
            "nan solution": lambda *a: (np.full(5, np.nan), 0.0, 1, {})}[failure]
     calls = {"n": 0}
@@ -76,7 +73,7 @@ def test_intermittent_failures_are_counted_and_never_raised(monkeypatch, failure
         calls["n"] += 1
         return real(*args, **kwargs) if calls["n"] % 2 else bad(*args, **kwargs)
 
-    monkeypatch.setattr(owner, name, every_other)
+    monkeypatch.setattr(daqp, "solve", every_other)
     out = execute(RunRequest("biped", "residual", "mass2x", {}, 0.4))
     s = out.summary
     assert not s["fell"], s["fall_reason"]
@@ -85,13 +82,13 @@ def test_intermittent_failures_are_counted_and_never_raised(monkeypatch, failure
 
 
 def test_fallback_with_a_singular_or_non_finite_model_is_zero_torque():
-    robot = BIPED.build(BIPED.default_config(), "nominal", 0)
+    qp = BIPED.build(BIPED.default_config(), "nominal", 0).controller.qp
     eta = np.full(8, 0.01)
-    assert not robot.qp.fallback(eta, np.zeros((4, 4)), np.zeros(4)).any()
-    assert not robot.qp.fallback(eta, np.full((4, 4), np.nan), np.zeros(4)).any()
+    assert not qp.fallback(eta, np.zeros((4, 4)), np.zeros(4)).any()
+    assert not qp.fallback(eta, np.full((4, 4), np.nan), np.zeros(4)).any()
 
 
 def test_unknown_solver_is_misuse_not_a_silent_failure():
-    robot = BIPED.build(BIPED.default_config(), "nominal", 0)
+    qp = BIPED.build(BIPED.default_config(), "nominal", 0).controller.qp
     with pytest.raises(UnknownChoiceError, match="daqp"):
-        clf_qp.ClfQp(robot.qp.clf, 150.0, 1e7, solver="osqp")
+        clf_qp.ClfQp(qp.clf, 150.0, 1e7, solver="osqp")

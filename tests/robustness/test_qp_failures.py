@@ -90,10 +90,7 @@ def test_quadruped_contradictory_force_bounds_every_step():
 
 
 def test_biped_falls_back_and_counts(monkeypatch):
-    import resadapt.robots.biped.clf_qp as clf_qp
-    from resadapt.control.qp import QPResult
-
-    monkeypatch.setattr(clf_qp, "solve_qp", lambda qp, solver="daqp": QPResult(False, None, 0.0))
+    monkeypatch.setattr(daqp, "solve", lambda *args: (np.zeros(5), 0.0, -1, {}))
     out = execute(RunRequest("biped", "residual", "nominal", {}, 0.05))
     assert out.summary["qp_failures"] == 50
     assert np.isfinite(out.series["torque"]).all()

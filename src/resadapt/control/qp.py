@@ -1,12 +1,22 @@
-"""Small dense QPs: build into an inspectable object, then solve (STYLE habit 1).
+"""Small dense QPs: build into an inspectable object, then solve.
 
     minimize    1/2 x' H x + g' x
     subject to  lower <= A x <= upper      (rows with lower == upper are equalities)
                 lb <= x <= ub
 
+Every solve returns a :class:`QPResult`: ``found``, the solution ``x``, ``solve_time_s``, the
+solver's ``status`` and ``problem``, the :class:`QuadraticProgram` it solved (qpsolvers'
+``Solution.problem``), so a tool that inspects or re-solves QPs never needs to know which
+controller built them. Two ways in:
+
+- :func:`solve_qp` solves any :class:`QuadraticProgram` (a fresh result each call);
+- :class:`InPlaceQP` holds a fixed-size QP in DAQP's own stacked form: a controller refills its
+  arrays every step and :meth:`InPlaceQP.solve` hands them to DAQP as they are, with no
+  conversion and no allocation of ours, returning the same result object every time.
+
 Solved with DAQP (dual active set, the fastest for our 4-20 variable problems; see
 ``resadapt bench``) or quadprog. A failed or infeasible solve returns ``found=False``;
-it never raises inside a control loop.
+it never raises inside a control loop. :func:`daqp_found` is the one test of a DAQP answer.
 """
 
 from __future__ import annotations
@@ -14,7 +24,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields, replace
 
 import daqp
 import numpy as np
@@ -27,7 +37,7 @@ SOLVERS = ("daqp", "quadprog")
 
 @dataclass
 class QuadraticProgram:
-    """A dense QP. Any constraint block may be None."""
+    """A dense QP. Any constraint block may be None; absent bounds may also be +-inf."""
 
     H: np.ndarray
     g: np.ndarray
@@ -52,6 +62,11 @@ class QuadraticProgram:
     def n_constraints(self) -> int:
         return 0 if self.A is None else self.A.shape[0]
 
+    def copy(self) -> QuadraticProgram:
+        """A copy that owns its arrays (an in-place QP's arrays change at the next build)."""
+        return replace(self, **{f.name: None if getattr(self, f.name) is None
+                                else np.array(getattr(self, f.name)) for f in fields(self)})
+
     def violation(self, x: np.ndarray) -> float:
         """Largest constraint violation of ``x`` (0 when feasible)."""
         worst = 0.0
@@ -68,15 +83,122 @@ class QuadraticProgram:
         return worst
 
 
-@dataclass
 class QPResult:
-    found: bool
-    x: np.ndarray | None
-    solve_time_s: float
-    status: str = ""
-    iterations: int = 0
-    extras: dict = field(default_factory=dict)
+    """The outcome of one solve.
 
+    ``found``: ``x`` is a finite solution (else ``x`` is None and ``status`` says why);
+    ``solve_time_s``: the solver call alone [s]; ``iterations``: the solver's, where it reports
+    them; ``problem``: the :class:`QuadraticProgram` that was solved. A plain slotted class
+    rather than a dataclass: :class:`InPlaceQP` rewrites one instance every control step.
+    """
+
+    __slots__ = ("found", "x", "solve_time_s", "status", "iterations", "problem")
+
+    def __init__(self, found: bool = False, x: np.ndarray | None = None,
+                 solve_time_s: float = 0.0, status: str = "", iterations: int = 0,
+                 problem: QuadraticProgram | None = None):
+        self.found = found
+        self.x = x
+        self.solve_time_s = solve_time_s
+        self.status = status
+        self.iterations = iterations
+        self.problem = problem
+
+    def copy(self) -> QPResult:
+        """A copy that owns its solution and problem (an in-place result is rewritten by the
+        next solve)."""
+        return QPResult(self.found, None if self.x is None else np.array(self.x),
+                        self.solve_time_s, self.status, self.iterations,
+                        None if self.problem is None else self.problem.copy())
+
+    def __repr__(self) -> str:
+        return (f"QPResult(found={self.found}, status={self.status!r}, "
+                f"solve_time_s={self.solve_time_s:.3g}, x={self.x!r})")
+
+
+def daqp_found(x: np.ndarray, exitflag: int) -> bool:
+    """Is DAQP's answer a solution: exit flag 1 (optimal) or 2 (soft optimal), and finite?"""
+    # x . x is finite iff every entry is (or an entry is above ~1e154: refused alike)
+    return (exitflag == 1 or exitflag == 2) and math.isfinite(x.dot(x))
+
+
+_DAQP_STATUS: dict[int, str] = {}
+
+
+def _daqp_status(exitflag: int) -> str:
+    """"daqp exitflag N", built once per flag (it is written every control step)."""
+    text = _DAQP_STATUS.get(exitflag)
+    if text is None:
+        text = _DAQP_STATUS[exitflag] = f"daqp exitflag {exitflag}"
+    return text
+
+
+def _refused(exitflag: int) -> str:
+    if exitflag == 1 or exitflag == 2:
+        return f"daqp exitflag {exitflag}, non-finite solution"
+    return _daqp_status(exitflag)
+
+
+class InPlaceQP:
+    """A QP of fixed size held in DAQP's stacked form, refilled in place and solved as is.
+
+    Arrays (write into them, never rebind them): ``H`` (n, n), ``g`` (n,), ``A`` (m, n), and the
+    stacked bounds ``bupper`` / ``blower`` (n + m: the n simple bounds first, then the m rows;
+    +-inf where absent, the default) with ``sense`` (0 inequality, the default; 5 equality).
+    ``problem`` is a :class:`QuadraticProgram` over views of the same arrays, so it always shows
+    the QP as last filled. :meth:`solve` returns ``result``, one :class:`QPResult` rewritten
+    by every solve (its ``problem`` is ``problem``): ``result.copy()`` keeps one.
+    """
+
+    def __init__(self, n_variables: int, n_rows: int, solver: str = "daqp"):
+        if solver not in SOLVERS:  # misuse raises here, where the loop cannot hide it
+            raise UnknownChoiceError("QP solver", solver, SOLVERS)
+        n, m = int(n_variables), int(n_rows)
+        self.solver = solver
+        self.H = np.zeros((n, n))
+        self.g = np.zeros(n)
+        self.A = np.zeros((m, n))
+        self.bupper = np.full(n + m, np.inf)
+        self.blower = np.full(n + m, -np.inf)
+        self.sense = np.zeros(n + m, dtype=np.intc)
+        self.problem = QuadraticProgram(self.H, self.g, self.A,
+                                        lower=self.blower[n:], upper=self.bupper[n:],
+                                        lb=self.blower[:n], ub=self.bupper[:n])
+        self.result = QPResult(problem=self.problem)
+        self._args = (self.H, self.g, self.A, self.bupper, self.blower, self.sense)
+
+    def solve(self) -> QPResult:
+        """Solve the QP as it is filled now; failures come back as ``found=False``."""
+        if self.solver != "daqp":
+            return self._solve_other()
+        r = self.result
+        clock = time.perf_counter
+        t0 = clock()
+        try:
+            x, _fval, exitflag, info = daqp.solve(*self._args)
+        except Exception as exc:  # noqa: BLE001  (runtime failure is data, never raise in the loop)
+            r.solve_time_s = clock() - t0
+            r.found, r.x, r.status, r.iterations = False, None, f"daqp error: {exc}", 0
+            return r
+        r.solve_time_s = clock() - t0
+        if daqp_found(x, exitflag):
+            r.found = True
+            r.x = x
+            r.status = _daqp_status(exitflag)
+        else:
+            r.found, r.x, r.status = False, None, _refused(exitflag)
+        r.iterations = info.get("iterations", 0) if info.__class__ is dict else 0
+        return r
+
+    def _solve_other(self) -> QPResult:
+        fresh = solve_qp(self.problem, self.solver)
+        r = self.result
+        r.found, r.x, r.solve_time_s = fresh.found, fresh.x, fresh.solve_time_s
+        r.status, r.iterations = fresh.status, fresh.iterations
+        return r
+
+
+# -------------------------------------------------------------------- any QuadraticProgram
 
 _EMPTY_ROWS: dict[int, np.ndarray] = {}
 _WORK = threading.local()  # per-thread DAQP bound/sense buffers (by size) and inf vectors
@@ -126,7 +248,7 @@ _REUSE = object()
 
 
 def _new_bounds(size: int):
-    return np.empty(size), np.empty(size), np.empty(size, dtype=np.int32)
+    return np.empty(size), np.empty(size), np.empty(size, dtype=np.intc)
 
 
 def daqp_arrays(qp: QuadraticProgram, out=None):
@@ -160,24 +282,21 @@ def daqp_arrays(qp: QuadraticProgram, out=None):
 
 
 def _solve_daqp(qp: QuadraticProgram) -> QPResult:
-    """DAQP with as little Python around it as possible (it costs ~4 us on our QPs).
-
-    DAQP treats +-inf bounds as absent, and takes simple bounds as the first n entries of its
-    bound vectors; rows with lower == upper are passed as equalities (sense 5). The stacked
-    bounds live in per-thread buffers reused across calls (DAQP does not keep them).
-    """
+    """DAQP on any QP: +-inf bounds are absent to it, the simple bounds are the first n
+    entries of its bound vectors, rows with lower == upper equalities (sense 5). The stacked
+    bounds live in per-thread buffers reused across calls (DAQP does not keep them)."""
     clock = time.perf_counter
     args = daqp_arrays(qp, _REUSE)
     t0 = clock()
     try:
         x, _fval, exitflag, info = daqp.solve(*args)
     except Exception as exc:  # noqa: BLE001  (runtime failure is data, never raise in the loop)
-        return QPResult(False, None, clock() - t0, f"daqp error: {exc}")
+        return QPResult(False, None, clock() - t0, f"daqp error: {exc}", problem=qp)
     dt = clock() - t0
-    # x @ x is finite iff every entry is (or an entry is above ~1e154: refused alike)
-    found = (exitflag == 1 or exitflag == 2) and math.isfinite(x @ x)
-    return QPResult(found, x if found else None, dt, f"daqp exitflag {exitflag}",
-                    info.get("iterations", 0) if info.__class__ is dict else 0)
+    iterations = info.get("iterations", 0) if info.__class__ is dict else 0
+    if daqp_found(x, exitflag):
+        return QPResult(True, x, dt, _daqp_status(exitflag), iterations, qp)
+    return QPResult(False, None, dt, _refused(exitflag), iterations, qp)
 
 
 def quadprog_arrays(qp: QuadraticProgram):
@@ -223,7 +342,7 @@ def _solve_quadprog(qp: QuadraticProgram) -> QPResult:
     except ValueError as exc:  # quadprog signals infeasibility / non-PD H this way
         x, found, status = None, False, str(exc)
     dt = time.perf_counter() - t0
-    return QPResult(found, x if found else None, dt, status)
+    return QPResult(found, x if found else None, dt, status, problem=qp)
 
 
 def solve_qp(qp: QuadraticProgram, solver: str = "daqp") -> QPResult:

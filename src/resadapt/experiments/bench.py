@@ -101,38 +101,22 @@ def record_qps(robot: str, duration_s: float, limit: int, every: int = 1) -> lis
     def keep(qp) -> None:
         count[0] += 1
         if len(recorded) < limit and count[0] % every == 0:
-            recorded.append(_copy_qp(qp))
+            recorded.append(qp.copy())
 
     def hook(built) -> None:
-        if robot == "biped":
-            qp_obj = built.qp
-            solve = qp_obj.solve
+        qp_obj = built.controller.qp
+        solve = qp_obj.solve
 
-            def recording_solve(*args, **kwargs):
-                result, qp = solve(*args, **kwargs)
-                keep(qp)
-                return result, qp
-        else:
-            qp_obj = built.controller.qp
-            solve = qp_obj.solve
-
-            def recording_solve(*args, **kwargs):
-                result = solve(*args, **kwargs)
-                keep(qp_obj.qp())
-                return result
+        def recording_solve(*args, **kwargs):
+            result = solve(*args, **kwargs)
+            keep(result.problem)
+            return result
 
         qp_obj.solve = recording_solve
 
     execute(RunRequest(robot=robot, controller="residual", scenario=BENCH_SCENARIOS[robot],
                        duration_s=duration_s), on_build=hook)
     return recorded
-
-
-def _copy_qp(qp):
-    from dataclasses import fields, replace
-
-    return replace(qp, **{f.name: None if getattr(qp, f.name) is None
-                          else np.array(getattr(qp, f.name)) for f in fields(qp)})
 
 
 def _qpsolvers_form(qp):

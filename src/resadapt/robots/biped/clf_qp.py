@@ -24,9 +24,11 @@ mass2x). All are settable (``clf.torque_weight``, ``clf.accel_weight``, ``clf.sm
 ``clf.accel_target``).
 
 with (a, b) = (a_bar, b_bar) for the nominal controller and (a_bar + a_res, b_bar + b_res)
-with the online residual. The QP is built into a :class:`QuadraticProgram` (inspectable), then
-solved; if the solver fails, :meth:`ClfQp.fallback` gives the clipped input-output
-linearisation with the RES-CLF's LQR feedback.
+with the online residual. The QP is built in place into preallocated arrays
+(:class:`~resadapt.control.qp.InPlaceQP`; ``problem`` shows it as a
+:class:`~resadapt.control.qp.QuadraticProgram`), then solved; if the solver fails,
+:meth:`ClfQp.fallback` gives the clipped input-output linearisation with the RES-CLF's LQR
+feedback.
 """
 
 from __future__ import annotations
@@ -35,8 +37,7 @@ import numba
 import numpy as np
 
 from resadapt.control.clf import RESCLF
-from resadapt.control.qp import SOLVERS, QPResult, QuadraticProgram, solve_qp
-from resadapt.errors import UnknownChoiceError
+from resadapt.control.qp import InPlaceQP, QPResult, QuadraticProgram
 
 
 @numba.njit(cache=True)
@@ -97,52 +98,59 @@ def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weig
 
 
 class ClfQp:
-    """Builds and solves the CLF-QP for given output terms. Arrays are preallocated."""
+    """Builds and solves the CLF-QP for given output terms, in preallocated arrays.
+
+    ``solve`` returns the :class:`~resadapt.control.qp.QPResult` of every step (one object,
+    rewritten each solve), whose ``problem`` is the QP as just built: ``result.copy()`` keeps
+    one past the next step.
+    """
 
     def __init__(self, clf: RESCLF, torque_limit: float, slack_weight: float,
                  solver: str = "daqp", torque_weight: float = 1.0, accel_weight: float = 0.0,
                  smooth_weight: float = 0.0, accel_target: str = "zero"):
-        if solver not in SOLVERS:  # misuse raises here, so the loop's catch cannot hide it
-            raise UnknownChoiceError("QP solver", solver, SOLVERS)
+        m = clf.n
+        self._qp = InPlaceQP(m + 1, 1, solver)  # an unknown solver raises here
         self.clf = clf
         self.accel_target = accel_target
         self._k_target = (clf.K_eps.copy() if accel_target == "lqr"
                           else np.zeros_like(clf.K_eps))
         self.smooth_weight = smooth_weight
-        self.u_prev = np.zeros(clf.n)  # last applied input, for the smoothing term
+        self.u_prev = np.zeros(m)  # last applied input, for the smoothing term
         self.torque_weight = torque_weight
         self.accel_weight = accel_weight
         self.torque_limit = torque_limit
         self.slack_weight = slack_weight
         self.solver = solver
-        m = clf.n
-        self._lb = np.concatenate([np.full(m, -torque_limit), [-np.inf]])
-        self._ub = np.concatenate([np.full(m, torque_limit), [np.inf]])
-        self._lower = np.array([-np.inf])
+        # torque box on u, the slack free, the CLF row bounded above only
+        self._qp.blower[:m] = -torque_limit
+        self._qp.bupper[:m] = torque_limit
+        self._upper = self._qp.bupper[m + 1:]  # the CLF row's bound, refilled by build
         self.V = self.LfV = 0.0
 
+    @property
+    def problem(self) -> QuadraticProgram:
+        """The QP as last built (views of the arrays the next build overwrites)."""
+        return self._qp.problem
+
+    @property
+    def result(self) -> QPResult:
+        """The last solve's result."""
+        return self._qp.result
+
     def build(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray) -> QuadraticProgram:
-        """The QP at this state (fresh arrays, so a built QP stays valid for inspection)."""
-        m = self.clf.n
-        H = np.empty((m + 1, m + 1))
-        g = np.empty(m + 1)
-        A = np.empty((1, m + 1))
-        upper = np.empty(1)
+        """The QP at this state, built in place (``problem``)."""
+        qp = self._qp
         self.V, self.LfV = build_kernel(
             eta, a, b, self.clf.P_eps, self.clf.rate, self.torque_weight, self.accel_weight,
-            self.slack_weight, self.u_prev, self.smooth_weight, self._k_target, H, g, A, upper,
+            self.slack_weight, self.u_prev, self.smooth_weight, self._k_target, qp.H, qp.g,
+            qp.A, self._upper,
         )
-        return QuadraticProgram(H, g, A, self._lower, upper, self._lb, self._ub)
+        return qp.problem
 
-    def solve(
-        self, eta: np.ndarray, a: np.ndarray, b: np.ndarray
-    ) -> tuple[QPResult, QuadraticProgram]:
-        """Build and solve; a solver error comes back as ``found=False``, never raised."""
-        qp = self.build(eta, a, b)
-        try:
-            return solve_qp(qp, self.solver), qp
-        except Exception as exc:  # noqa: BLE001  (runtime failure is data, never raise in the loop)
-            return QPResult(False, None, 0.0, f"{self.solver} error: {exc}"), qp
+    def solve(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray) -> QPResult:
+        """Build and solve; a solver failure comes back as ``found=False``, never raised."""
+        self.build(eta, a, b)
+        return self._qp.solve()
 
     def vdot(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> float:
         """V_dot under the model (a, b) for input ``u``."""

@@ -20,24 +20,21 @@ The torque rows (``torque_limit`` finite) make the commanded stance torques
 they change with the leg Jacobians, so they are refilled every step. With
 ``torque_limit=inf`` they are left out (the paper's unlimited simulation).
 
-``StanceForceQP`` fills preallocated arrays in one compiled kernel and calls DAQP directly; the
-same arrays are exposed as a :class:`~resadapt.control.qp.QuadraticProgram` by ``build_qp``.
+``StanceForceQP`` fills the preallocated arrays of an :class:`~resadapt.control.qp.InPlaceQP`
+in compiled kernels and solves them with DAQP as they are; ``problem`` shows them as a
+:class:`~resadapt.control.qp.QuadraticProgram`, and ``build_qp`` builds one for given inputs.
 A failed solve returns ``found=False`` and the nominal weight split over the stance feet.
 """
 
 from __future__ import annotations
 
-import math
-import time
-
-import daqp
 import numpy as np
 from numba import njit
 
-from resadapt.control.qp import QPResult, QuadraticProgram
+from resadapt.control.qp import InPlaceQP, QPResult, QuadraticProgram
 from resadapt.errors import ShapeError
 
-_BIG = 1e30
+_INF = np.inf  # an absent bound
 
 
 @njit(cache=True)
@@ -86,8 +83,8 @@ def fill_qp(a, b, g_map, contact, pdd_des, q_weight, r_weight, fz_min, fz_max, o
         out_g[j] = s
     for leg in range(4):
         for ax in range(2):
-            out_bu[3 * leg + ax] = _BIG
-            out_bl[3 * leg + ax] = -_BIG
+            out_bu[3 * leg + ax] = _INF
+            out_bl[3 * leg + ax] = -_INF
         if contact[leg]:
             out_bl[3 * leg + 2] = fz_min
             out_bu[3 * leg + 2] = fz_max
@@ -96,7 +93,7 @@ def fill_qp(a, b, g_map, contact, pdd_des, q_weight, r_weight, fz_min, fz_max, o
             out_bu[3 * leg + 2] = 0.0
     for row in range(16):
         out_bu[12 + row] = 0.0
-        out_bl[12 + row] = -_BIG
+        out_bl[12 + row] = -_INF
 
 
 @njit(cache=True)
@@ -120,8 +117,8 @@ def fill_torque_rows(jac, rot, contact, torque_limit, out_a, out_bu, out_bl, fir
                 out_bu[first_bound + 3 * leg + j] = torque_limit
                 out_bl[first_bound + 3 * leg + j] = -torque_limit
             else:
-                out_bu[first_bound + 3 * leg + j] = _BIG
-                out_bl[first_bound + 3 * leg + j] = -_BIG
+                out_bu[first_bound + 3 * leg + j] = _INF
+                out_bl[first_bound + 3 * leg + j] = -_INF
 
 
 def friction_rows(mu: float) -> np.ndarray:
@@ -137,11 +134,13 @@ def friction_rows(mu: float) -> np.ndarray:
 
 
 class StanceForceQP:
-    """Preallocated stance QP; ``solve(a, b, r_world, contact, pdd_des, jac, rot)`` -> forces (12,).
+    """Preallocated stance QP; ``solve(a, b, r_world, contact, pdd_des, jac, rot)`` -> result.
 
-    Forces are ground reaction forces on the robot, world frame [N]. ``torque_limit`` [N m]
-    (finite) adds the 12 joint-torque rows, which need the leg Jacobians ``jac`` (4, 3, 3,
-    trunk frame) and the trunk rotation ``rot`` at ``solve``.
+    ``forces`` (12,) holds the command: the QP's solution, or the fallback when it failed;
+    ground reaction forces on the robot, world frame [N]. ``torque_limit`` [N m] (finite) adds
+    the 12 joint-torque rows, which need the leg Jacobians ``jac`` (4, 3, 3, trunk frame) and
+    the trunk rotation ``rot`` at ``solve``. ``result`` (the last solve's, one object rewritten
+    each step) carries ``problem``, the QP as just built.
     """
 
     def __init__(self, q_weight, r_weight: float, mu: float, fz_min: float, fz_max: float,
@@ -154,63 +153,49 @@ class StanceForceQP:
         self.torque_limit = float(torque_limit)
         self.limits_torque = bool(np.isfinite(self.torque_limit))
         n_rows = 16 + (12 if self.limits_torque else 0)
-        self.A = np.zeros((n_rows, 12))
-        self.A[:16] = friction_rows(mu)
+        self._qp = InPlaceQP(12, n_rows)
+        self._qp.A[:16] = friction_rows(mu)
         self.G = np.zeros((6, 12))
         self.M = np.zeros((6, 12))
-        self.H = np.zeros((12, 12))
-        self.g = np.zeros(12)
-        self.bu = np.zeros(12 + n_rows)
-        self.bl = np.zeros(12 + n_rows)
-        self.sense = np.zeros(12 + n_rows, dtype=np.int32)
         self.forces = np.zeros(12)
-        self.last_found = True
-        self.last_solve_time_s = 0.0
 
-    def build(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> None:
+    @property
+    def problem(self) -> QuadraticProgram:
+        """The QP as last built (views of the arrays the next build overwrites)."""
+        return self._qp.problem
+
+    @property
+    def result(self) -> QPResult:
+        """The last solve's result."""
+        return self._qp.result
+
+    @property
+    def last_found(self) -> bool:
+        """Did the last solve find a solution (else ``forces`` is the fallback)?"""
+        return self._qp.result.found
+
+    def build(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QuadraticProgram:
+        """The QP at this state, built in place (``problem``)."""
+        qp = self._qp
         fill_grasp_map(r_world, self.G)
         fill_qp(a, b, self.G, contact, pdd_des, self.q_weight, self.r_weight, self.fz_min,
-                self.fz_max, self.M, self.H, self.g, self.bu, self.bl)
+                self.fz_max, self.M, qp.H, qp.g, qp.bupper, qp.blower)
         if self.limits_torque:
             if jac is None or rot is None:
                 raise ShapeError("a torque-limited stance QP needs the leg Jacobians and rot")
-            fill_torque_rows(jac, rot, contact, self.torque_limit, self.A, self.bu, self.bl,
+            fill_torque_rows(jac, rot, contact, self.torque_limit, qp.A, qp.bupper, qp.blower,
                              16, 28)
-
-    def qp(self) -> QuadraticProgram:
-        """The last built QP as an inspectable object (copies; bounds of +-1e30 become inf)."""
-
-        def clean(x):
-            x = x.copy()
-            x[np.abs(x) >= _BIG] = np.inf * np.sign(x[np.abs(x) >= _BIG])
-            return x
-
-        return QuadraticProgram(
-            H=self.H.copy(), g=self.g.copy(), A=self.A.copy(),
-            lower=clean(self.bl[12:]), upper=clean(self.bu[12:]),
-            lb=clean(self.bl[:12]), ub=clean(self.bu[:12]),
-        )
+        return qp.problem
 
     def solve(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QPResult:
         """Build and solve; on failure ``forces`` holds the fallback (weight over stance feet)."""
         self.build(a, b, r_world, contact, pdd_des, jac, rot)
-        clock = time.perf_counter
-        t0 = clock()
-        try:
-            x, _fval, exitflag, _info = daqp.solve(self.H, self.g, self.A, self.bu, self.bl,
-                                                   self.sense)
-            # x @ x is finite iff every entry is (entries above ~1e154 are refused alike)
-            found = (exitflag == 1 or exitflag == 2) and math.isfinite(x @ x)
-        except Exception:  # noqa: BLE001  (runtime failure is data, never raise in the loop)
-            x, found, exitflag = None, False, -99
-        dt = clock() - t0
-        if found:
-            self.forces[:] = x
+        result = self._qp.solve()
+        if result.found:
+            self.forces[:] = result.x
         else:
             self.fallback(contact)
-        self.last_found = found
-        self.last_solve_time_s = dt
-        return QPResult(found, self.forces, dt, f"daqp exitflag {exitflag}")
+        return result
 
     def fallback(self, contact) -> None:
         """Safe command: the nominal weight shared equally, vertically, by the stance feet."""
@@ -232,4 +217,4 @@ def build_qp(a, b, r_world, contact, pdd_des, q_weight=(1, 1, 1, 10, 10, 1), r_w
                  np.ascontiguousarray(pdd_des, dtype=float),
                  None if jac is None else np.ascontiguousarray(jac, dtype=float),
                  None if rot is None else np.ascontiguousarray(rot, dtype=float))
-    return solver.qp()
+    return solver.problem.copy()
