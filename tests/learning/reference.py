@@ -1,25 +1,8 @@
-"""Batch references the online learners are held to."""
+"""Batch references the online learners are held to (``batch_ridge`` is in tests/helpers.py)."""
 
 from __future__ import annotations
 
 import numpy as np
-
-
-def batch_ridge(u, y, ridge, regularize_bias=False):
-    """argmin_{W,b} sum ||y - W u - b||^2 + ridge ||W||^2 (+ ridge ||b||^2): (W (d,m), b (d,)).
-
-    Solved as least squares on the augmented system [Z; sqrt(R)] theta = [Y; 0] (SVD-based,
-    the most accurate reference numpy offers).
-    """
-    u, y = np.atleast_2d(u), np.atleast_2d(y)
-    n, m = u.shape
-    z = np.hstack([u, np.ones((n, 1))])
-    reg = np.r_[np.full(m, ridge), ridge if regularize_bias else 0.0]
-    rows = np.diag(np.sqrt(reg))
-    a = np.vstack([z, rows[reg > 0]])
-    rhs = np.vstack([y, np.zeros((int(np.sum(reg > 0)), y.shape[1]))])
-    theta = np.linalg.lstsq(a, rhs, rcond=None)[0]
-    return theta[:m].T, theta[m]
 
 
 def ridge_objective(u, y, w, b, ridge, regularize_bias=False):

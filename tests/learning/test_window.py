@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import batch_ridge
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -12,7 +13,7 @@ from resadapt.learning import SlidingWindowRidge
 from resadapt.learning._layout import S_REJECTED
 from resadapt.learning.window import WARMUP_CAP
 
-from .reference import assert_close_params, batch_ridge, ridge_objective
+from .reference import assert_close_params, ridge_objective
 
 BACKENDS = ["numba", "numpy"]
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import without_timing
 
 from resadapt.errors import ConfigError
 from resadapt.experiments.config import apply_overrides
@@ -81,10 +82,6 @@ def test_biped_without_faults_builds_no_guard():
     assert robot.sensors is None and robot.sensor_faults == 0
 
 
-def _without_timing(summary: dict) -> dict:
-    return {k: v for k, v in summary.items() if k not in ("timing", "overrides")}
-
-
 def test_zero_rates_and_a_silent_guard_match_the_fault_free_run_bit_for_bit():
     """Rates 0 is the fault-free loop; a guard that never fires (rate 1e-12: built, drawing
     from its own stream) changes nothing either, so the guarded path is the same computation."""
@@ -95,7 +92,8 @@ def test_zero_rates_and_a_silent_guard_match_the_fault_free_run_bit_for_bit():
                                 {"faults.sensor_nan_rate": "1e-12"}, 1.0))
     assert silent.robot.sensors is not None and silent.summary["sensor_faults"] == 0
     for other in (zero, silent):
-        assert _without_timing(other.summary) == _without_timing(base.summary)
+        assert (without_timing(other.summary, "overrides")
+                == without_timing(base.summary, "overrides"))
         assert other.series.keys() == base.series.keys()
         for key in base.series:
             np.testing.assert_array_equal(other.series[key], base.series[key], err_msg=key)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import without_timing
 
 from resadapt.experiments.run import RunRequest, execute
 
@@ -17,17 +18,11 @@ CASES = {
 }
 
 
-def _without_timing(summary: dict) -> dict:
-    out = dict(summary)
-    out.pop("timing")
-    return out
-
-
 @pytest.mark.parametrize("name", list(CASES))
 def test_same_seed_same_summary_and_series(name):
     request = CASES[name]
     first, second = execute(request), execute(request)
-    assert _without_timing(first.summary) == _without_timing(second.summary)
+    assert without_timing(first.summary) == without_timing(second.summary)
     assert first.series.keys() == second.series.keys()
     for key in first.series:
         np.testing.assert_array_equal(first.series[key], second.series[key], err_msg=key)

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import batch_ridge
 
 from resadapt.learning import BatchedSlidingWindowRidge, RecursiveLeastSquares, SlidingWindowRidge
 from resadapt.learning.robust import ClippedLabels
-
-from .helpers import batch_ridge
 
 M, D, K = 4, 4, 50  # the biped's sizes: their compiled kernels are shared
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from helpers import without_timing
 
 from resadapt.experiments.run import RunRequest, execute
 from resadapt.sim.profile import StepProfiler
@@ -60,6 +61,5 @@ def test_quadruped_and_arm_report_a_breakdown_when_asked():
         if robot == "quadruped":
             assert {"qp_build", "qp_solve", "gait", "legs"} <= set(phases)
         # profiling changes timing only, never the run
-        a, b = dict(plain.summary), dict(out.summary)
-        a.pop("timing"), b.pop("timing"), a.pop("overrides"), b.pop("overrides")
-        assert a == b
+        assert (without_timing(plain.summary, "overrides")
+                == without_timing(out.summary, "overrides"))

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from helpers import without_timing
 
 from resadapt.control.mujoco_nominal import MujocoJointSpaceModel
 from resadapt.experiments.run import RunRequest, execute
@@ -46,9 +47,7 @@ def test_nominal_plant_is_tracked_by_both():
 
 def test_same_seed_same_summary():
     req = RunRequest("arm", "residual", "payload", {"sensor_noise": "0.01"}, 1.0, seed=3)
-    a, b = execute(req).summary, execute(req).summary
-    a.pop("timing"), b.pop("timing")
-    assert a == b
+    assert without_timing(execute(req).summary) == without_timing(execute(req).summary)
 
 
 @pytest.mark.parametrize("value", ["1", "2.5", "nan"])
