@@ -18,21 +18,27 @@ FAULTS = {"faults.sensor_nan_rate": "0.01", "faults.dropout_rate": "0.01"}
 
 def _spy_on_faulty_run(duration_s: float, seed: int = 0):
     """Run residual mass2x with FAULTS; record per step whether the reading was fresh, and
-    every sample the residual was asked to learn and every touchdown, with the step index."""
+    every sample the residual learned (input, ydd, covariate, label) and every touchdown, with
+    the step index."""
     fresh: list[bool] = []
     learned: list[tuple[int, tuple]] = []
     touchdowns: list[int] = []
 
     def hook(robot):
-        read, learn, touchdown = robot.sensors.read, robot.residual.learn, robot._touchdown
+        step = robot.residual
+        read, learn, touchdown = robot.sensors.read, step.learn, robot._touchdown
 
         def spy_read(data):
             fresh.append(read(data))
             return fresh[-1]
 
-        def spy_learn(stance, u, ydd, a_bar, b_bar):
-            learned.append((len(fresh) - 1, tuple(np.array(x) for x in (u, ydd, a_bar, b_bar))))
-            return learn(stance, u, ydd, a_bar, b_bar)
+        def spy_learn(ydd, fresh_reading=True, usable=True):
+            u = step.u_held.copy()
+            ok = learn(ydd, fresh_reading, usable)
+            if ok:
+                sample = (u, np.array(ydd), step.covariate.copy(), step.label.copy())
+                learned.append((len(fresh) - 1, sample))
+            return ok
 
         def spy_touchdown(q):
             touchdowns.append(len(fresh) - 1)
@@ -57,16 +63,16 @@ def test_biped_mass2x_walks_through_faults_with_a_clean_learner():
     assert s["sensor_faults"] == np.count_nonzero(~fresh) > 10
     # each held step skips the (up to) two samples that span it, unless the hold-off does
     assert 0 < s["rejected_samples"] <= 2 * s["sensor_faults"]
-    assert s["rejected_samples"] == robot.skipped_samples  # nothing needed refusing
+    assert s["rejected_samples"] == robot.residual.skipped  # nothing needed refusing
     # the learner only ever saw finite samples from two fresh readings in a row
     assert learned
     for step, sample in learned:
         assert fresh[step] and fresh[step - 1], step
         assert all(np.isfinite(x).all() for x in sample), step
-    assert robot.residual.refused == 0
-    live = robot.residual.live.learner
-    for model in (robot.residual.live, *robot.residual._first.values()):
-        assert model.learner.n_rejected == 0
+    assert robot.residual.refused == 0 and robot.residual.learned == len(learned)
+    live = robot.residual.learner
+    for learner in (live, *robot.controller.windows.collectors):
+        assert learner.n_rejected == 0
     assert_learner_consistent(live, out.config.learner.ridge)
     # touchdowns are seen only with a fresh reading (the foot switch comes with it)
     assert len(touchdowns) >= 4 and all(fresh[i] for i in touchdowns)

@@ -18,22 +18,11 @@ from resadapt.robots.biped.dynamics import (
     stance_foot_kernel,
     swap_legs,
 )
+from resadapt.robots.biped.controller import build as build_controller
 from resadapt.robots.biped.gain_check import gain_passes
 from resadapt.robots.biped.gait import load_gait, output_kernel
 from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.sim.loop import run_loop
-
-
-def _has_learning() -> bool:
-    try:
-        import resadapt.learning as learning
-    except ImportError:
-        return False
-    return all(hasattr(learning, n) for n in ("ResidualModel", "make_learner",
-                                                "FiniteDifferenceAccel"))
-
-
-needs_learning = pytest.mark.skipif(not _has_learning(), reason="resadapt.learning not ready")
 
 
 def make(scenario="nominal", controller="nominal", **sets):
@@ -143,8 +132,8 @@ def test_nominal_terms_solve_the_constrained_dynamics():
     q, qd = mid_stance_state(robot)
     stance = robot.stance
     y, dy, jy, jdq, _ = outputs(q, qd, stance, robot.gait)
-    a, b = (x.copy() for x in robot.nominal.terms(q, qd, stance, jy, jdq))
-    nominal = robot.nominal
+    nominal = robot.controller.nominal
+    a, b = (x.copy() for x in nominal.terms(q, qd, stance, jy, jdq))
     M = np.zeros((7, 7))
     mujoco.mj_fullM(nominal.model, nominal.data, M)
     h = nominal.data.qfrc_bias.copy()
@@ -161,12 +150,13 @@ def test_nominal_terms_solve_the_constrained_dynamics():
 def test_nominal_terms_predict_the_simulated_plant():
     """Mid-stance on the nominal plant, one control period: measured ydd ~ a_bar u + b_bar."""
     robot = make()
+    c = robot.controller
     mid_stance_state(robot)
     errs, scale = [], []
     for _ in range(50):
         robot.control()
-        pred = robot._prev_a @ robot._prev_u + robot._prev_b
-        dy0 = robot._dy.copy()
+        pred = c.nominal.a @ c.u + c.nominal.b  # this step's a_bar, b_bar and input
+        dy0 = c.outputs.dy.copy()
         robot.advance()
         y, dy, *_ = outputs(robot.data.qpos, robot.data.qvel, robot.stance, robot.gait)
         errs.append(np.abs((dy - dy0) / robot.control_period_s - pred).max())
@@ -196,18 +186,19 @@ def test_resclf_rejects_bad_eps():
 def test_vdot_below_minus_cv_whenever_qp_succeeds_without_slack():
     """Under the controller's model, V_dot <= -c V + slack on every solved step (1.5 steps)."""
     robot = make()
+    c = robot.controller
     checked = 0
     for _ in range(600):
         robot.control()
-        if robot._found:
-            eta = robot._eta
-            vdot = robot.qp.vdot(eta, robot._prev_a, robot._prev_b, robot._u)
-            v = robot.qp.V
-            slack = max(robot._slack, 0.0)
-            assert vdot <= -robot.qp.clf.rate * v + slack + 1e-6 * (1.0 + v)
+        if c.found:
+            eta = c.outputs.eta
+            vdot = c.qp.vdot(eta, c.nominal.a, c.nominal.b, c.u)
+            v = c.qp.V
+            slack = max(c.slack, 0.0)
+            assert vdot <= -c.qp.clf.rate * v + slack + 1e-6 * (1.0 + v)
             if slack <= 1e-3 * (1.0 + v):
                 checked += 1
-        assert np.all(np.abs(robot._u) <= robot.config.torque_limit + 1e-6)
+        assert np.all(np.abs(c.u) <= robot.config.torque_limit + 1e-6)
         robot.advance()
     assert checked > 50
 
@@ -243,7 +234,7 @@ def test_scenarios_and_overrides_change_the_plant():
     assert not robot.model.actuator_ctrllimited.any()
     assert robot.model.geom_friction[robot.model.geom("left_foot").id, 0] == pytest.approx(0.7)
     # the controller's model is always nominal
-    np.testing.assert_allclose(make("mass2x").nominal.model.body_mass, base)
+    np.testing.assert_allclose(make("mass2x").controller.nominal.model.body_mass, base)
 
 
 @pytest.mark.parametrize("key,value", [("mass_scale", "-1"), ("clf.eps", "0"),
@@ -261,6 +252,8 @@ def test_unknown_key_and_controller_name_the_choices():
         apply_overrides(SPEC.default_config(), {"mass_scale.head": "2"})
     with pytest.raises(UnknownChoiceError, match="residual"):
         SPEC.build(SPEC.default_config(), "pid", 0)
+    with pytest.raises(UnknownChoiceError, match="nominal"):
+        build_controller(SPEC.default_config(), "residul")
 
 
 def test_fall_detection():
@@ -392,28 +385,32 @@ def test_fall_is_reported_and_stops_the_loop():
     assert result.fall_reason
 
 
-@needs_learning
 def test_residual_walks_mass2x_and_learns_the_applied_torque():
     """The CI version of the paper's Fig. 3 (the nominal controller falls at ~1.1 s, above).
 
     5 s of mass2x: no fall, windows restored at touchdowns, tracking after the first second
-    within 3x the nominal controller's on the nominal plant, and every learned covariate is
-    the torque the plant applied in that period (motor order mapped to stance order).
+    within 3x the nominal controller's on the nominal plant, and every learned sample's input
+    is the torque the plant applied in that period (motor order mapped to stance order).
     """
     robot = make("mass2x", "residual")
+    step = robot.residual
     learned, applied = [], []
-    learn = robot.residual.learn
+    learn = step.learn
 
-    def spy(stance, u, ydd, a_bar, b_bar):
-        learned.append(np.array(u))
-        applied.append(robot.data.ctrl[list(np.array(stance_dofs(stance)) - 3)].copy())
-        return learn(stance, u, ydd, a_bar, b_bar)
+    def spy(ydd, fresh=True, usable=True):
+        u = step.u_held.copy()
+        ok = learn(ydd, fresh, usable)
+        if ok:
+            learned.append(u)
+            applied.append(robot.data.ctrl[list(np.array(stance_dofs(robot.stance)) - 3)].copy())
+        return ok
 
-    robot.residual.learn = spy
+    step.learn = spy
     result = run_loop(robot, 5.0)
     assert not result.fell, result.fall_reason
     s = result.series
-    assert robot.metrics(s)["steps"] >= 11 and robot.residual.restores >= 8
+    assert robot.metrics(s)["steps"] >= 11 and robot.controller.windows.restores >= 8
+    assert len(learned) == step.learned > 3000
     late = s["t"] > 1.0
     assert np.sqrt(np.mean(s["y"][late] ** 2)) < 3 * 0.0025
     assert np.all(np.abs(s["torque"]) <= robot.config.torque_limit + 1e-6)
@@ -463,34 +460,58 @@ def test_gain_passes_agrees_with_the_eigenvalues():
     assert gain_passes(a_bar, -a_bar, -np.inf)  # -inf: the check is off
 
 
-@needs_learning
+class ReversingLearner:
+    """A learner whose weight the test sets (read through ``parameter_views``), learning
+    nothing."""
+
+    n_inputs = n_outputs = 4
+    ready = True
+    n_samples = 100
+
+    def __init__(self, bias):
+        self.weight_view = np.zeros((4, 4))
+        self.bias_view = np.array(bias, dtype=float)
+
+    def parameter_views(self):
+        return self.weight_view, self.bias_view
+
+    def learn_one(self, u, label):
+        return True
+
+    def reset(self):
+        pass
+
+
 def test_gain_check_falls_back_to_the_nominal_gain_with_the_residual_offset():
     """A learned weight that reverses an input: that step uses a_bar, with the offset the
     corrected model predicts at the last input, and is counted."""
     robot = make("mass2x", "residual")
+    c = robot.controller
     for _ in range(150):
         robot.control()
         robot.advance()
-    assert robot.residual.live.learner.ready and robot.model_fallbacks == 0
+    assert robot.residual.ready and robot.model_fallbacks == 0
     seen = {}
-    solve = robot.qp.solve
+    solve = c.qp.solve
 
     def spy(eta, a, b):
         seen["a"], seen["b"] = a.copy(), b.copy()
         return solve(eta, a, b)
 
-    robot.qp.solve = spy
-    terms = robot.nominal.terms
+    c.qp.solve = spy
+    terms = c.nominal.terms
+    reverser = ReversingLearner(robot.residual.bias)
+    robot.residual.set_learner(reverser)
 
     def nominal_spy(*args):
         a_bar, b_bar = terms(*args)
         seen["a_bar"], seen["b_bar"] = a_bar.copy(), b_bar.copy()  # terms() reuses buffers
+        reverser.weight_view[:] = -2.0 * a_bar  # corrected gain -a_bar
         return a_bar, b_bar
 
-    robot.nominal.terms = nominal_spy
-    bias = robot.residual.bias
-    robot.residual.live.correct = lambda a, b: (a - 2.0 * a, b + bias)  # gain -a_bar
-    u_prev = robot.qp.u_prev.copy()
+    c.nominal.terms = nominal_spy
+    bias = reverser.bias_view.copy()
+    u_prev = c.qp.u_prev.copy()
     robot.control()
     assert robot.model_fallbacks == 1 and robot.record()["model_fallback"] == 1.0
     a_bar, b_bar = seen["a_bar"], seen["b_bar"]
@@ -499,7 +520,6 @@ def test_gain_check_falls_back_to_the_nominal_gain_with_the_residual_offset():
                                atol=1e-9)
 
 
-@needs_learning
 def test_long_window_acts_after_100_samples_not_after_k():
     """k = 1000 on mass2x: the default warm-up (100 samples) keeps the robot up past the
     baseline's fall at ~1.1 s; waiting for the full window (min_samples = k) falls with it."""
@@ -516,14 +536,15 @@ def test_long_window_acts_after_100_samples_not_after_k():
 def test_touchdown_reorders_the_last_input_for_the_smoothing_term():
     """The QP compares u with the last input motor by motor: at a touchdown the halves swap."""
     robot = make()
+    qp = robot.controller.qp
     seen = []
-    solve = robot.qp.solve
+    solve = qp.solve
 
     def spy(eta, a, b):
-        seen.append((robot.n_impacts, robot.qp.u_prev.copy()))
+        seen.append((robot.n_impacts, qp.u_prev.copy()))
         return solve(eta, a, b)
 
-    robot.qp.solve = spy
+    qp.solve = spy
     last_motor_torque = None
     while robot.n_impacts == 0:
         last_motor_torque = robot.data.ctrl.copy()  # right hip, right knee, left hip, left knee

@@ -16,9 +16,11 @@ PHASES = {"outputs", "nominal_model", "learner", "qp_build", "qp_solve", "other"
 def test_not_profiled_by_default_and_nothing_wrapped():
     robot = SPEC.build(SPEC.default_config(), "residual", 0)
     assert robot.profiler is None and robot.timing_breakdown_us() is None
-    # the plain methods: no wrapper on the robot, its QP or its model
-    for owner in (robot, robot.qp, robot.nominal, robot.residual):
-        assert not any(callable(v) and hasattr(v, "__wrapped__") for v in vars(owner).values())
+    # the plain methods: no instance attribute (a timing wrapper) shadows a method of the
+    # robot or of any part of its controller
+    c = robot.controller
+    for owner in (robot, c, c.outputs, c.nominal, c.residual, c.qp):
+        assert not [k for k in vars(owner) if callable(getattr(type(owner), k, None))], owner
     assert "breakdown_us" not in execute(RunRequest("biped", "nominal", "nominal", {},
                                                     0.05)).summary["timing"]
 

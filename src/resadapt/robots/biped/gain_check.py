@@ -7,7 +7,8 @@ give eigenvalues of G with real parts 0.5 (mass2x, input-half), >= 0.27 (torso4x
 (right-leg4x) (``scripts/biped_diag.py`` records a_true): a heavier or weaker plant scales
 directions down, never reverses them. An eigenvalue near or below 0 means a window the torques
 did not excite, and a QP that then pushes an input the wrong way (``docs/biped.md``).
-:func:`gain_passes` is the test the control loop runs each step (``min_gain_ratio``).
+:func:`gain_passes` is the test the control loop runs each step (``min_gain_ratio``), handed
+to the residual step as :class:`RelativeGainCheck`.
 """
 
 from __future__ import annotations
@@ -82,3 +83,17 @@ def gain_passes(a_bar: np.ndarray, a: np.ndarray, ratio: float) -> bool:
     c4 = (c3 * p1 - c2 * p2 + c1 * p3 - p4) / 4.0
     return bool(c1 > 0.0 and c2 > 0.0 and c3 > 0.0 and c4 > 0.0 and c1 * c2 > c3
                 and c1 * c2 * c3 > c3 * c3 + c1 * c1 * c4)
+
+
+class RelativeGainCheck:
+    """``gain_passes`` with a fixed ``min_ratio``: the residual step's gain check
+    (``check(a_bar, a) -> bool``, see :class:`resadapt.learning.step.ResidualStep`)."""
+
+    def __init__(self, min_ratio: float):
+        self.min_ratio = float(min_ratio)
+
+    def __call__(self, a_bar: np.ndarray, a: np.ndarray) -> bool:
+        return gain_passes(a_bar, a, self.min_ratio)
+
+    def __repr__(self) -> str:
+        return f"RelativeGainCheck(min_ratio={self.min_ratio!r})"

@@ -122,3 +122,29 @@ def output_kernel(q, qd, stance, alpha, theta_start, theta_end, y, dy, jac_y, jd
         dy[i] = qd[idx[i]] - hd1[i] * sdot
         jdot_qd[i] = -hd2[i] * sdot * sdot
     return s, sdot
+
+
+class VirtualConstraints:
+    """The controller's outputs part: y, dy, J_y, Jdot_y qd and the phase s at a measured state.
+
+    ``alpha`` is the Bezier coefficient array in force (4 x (M+1)); the overspeed limiter
+    edits it in place at touchdowns, so it is held by reference. ``y`` and ``dy`` [rad, rad/s]
+    are views of ``eta = [y; dy]``, the CLF's state, so no copy joins them each step.
+    """
+
+    def __init__(self, gait: Gait, alpha: np.ndarray | None = None):
+        self.gait = gait
+        self.alpha = gait.alpha if alpha is None else alpha
+        self.eta = np.zeros(8)
+        self.y = self.eta[:4]
+        self.dy = self.eta[4:]
+        self.jac_y = np.zeros((4, 7))
+        self.jy_dqd = np.zeros(4)
+        self.s = 0.0  # phase of the last update (0 before the first)
+        self._work = np.zeros((3, 4))
+
+    def update(self, q: np.ndarray, qd: np.ndarray, stance: int) -> None:
+        """Evaluate the outputs at (q, qd) with ``stance`` the stance leg."""
+        g = self.gait
+        self.s = output_kernel(q, qd, stance, self.alpha, g.theta_start, g.theta_end, self.y,
+                               self.dy, self.jac_y, self.jy_dqd, self._work)[0]

@@ -1,29 +1,11 @@
-"""RABBIT as a :class:`resadapt.sim.loop.Robot`: plant, sensing, CLF-QP, online residual.
+"""RABBIT as a :class:`resadapt.sim.loop.Robot`: plant, sensing, touchdowns, recording, falls.
 
-Each control period (1 kHz):
-
-1. read the plant's joint positions and velocities; if the swing foot touches the ground past
-   ``impact_min_phase``, swap the stance label (a step): the overspeed limiter (:mod:`speed`)
-   sets the new step's swing-hip coefficients, the last input is re-ordered for the new
-   stance (the QP's smoothing term compares motor with motor), the residual's window is
-   restored (:mod:`stance_residual`);
-2. outputs y, dy, J_y of the Bezier virtual constraints (:mod:`gait`);
-3. learn from the last step: label = ydd_measured - (a_bar u + b_bar) of the last step, with
-   ydd_measured the finite difference of dy (forward difference over the period in which u was
-   held), and covariate u the torque the plant applied (the QP keeps |u| within the limit the
-   plant clips at, so commanded = applied). Samples whose difference straddles an impact, or
-   in the ``impact_skip_steps`` after one (the soft impact settles in ~20-30 ms), are not
-   learned from. Covariate and label pass through the same low-pass (``sample_cutoff_hz``);
-4. nominal terms a_bar, b_bar at the measured state (:mod:`dynamics`), corrected by the residual
-   (a = a_bar + a_res, b = b_bar + b_res, eq. 18). Gain check: if the corrected gain relative to
-   the nominal one, ``a_bar^-1 a``, has an eigenvalue with real part below ``min_gain_ratio``,
-   the step uses the nominal gain with the residual's prediction at the last input as offset,
-   ``a = a_bar``, ``b = b_bar + a_res u_prev + b_res`` (counted in ``model_fallbacks``;
-   :mod:`gain_check`);
-5. CLF-QP -> u (stance order), mapped to the right/left motors.
-
-Inputs and outputs are stance-relative ([stance hip, stance knee, swing hip, swing knee]);
-the recorded ``torque`` is in motor order [right hip, right knee, left hip, left knee].
+Each control period (1 kHz) the robot reads the plant's joint positions and velocities; if the
+swing foot touches the ground past ``impact_min_phase`` (and at least ``MIN_STEP_TIME_S`` after
+the last touchdown), that is a step, and the controller swaps its stance label
+(:meth:`BipedController.touchdown`). The controller (:mod:`~resadapt.robots.biped.controller`:
+outputs, nominal model, residual, CLF-QP, speed limiter) turns the reading into motor torques,
+which the plant applies over the period.
 
 Sensor faults (``faults.*``): joint positions and velocities are read through a
 :class:`~resadapt.sim.faults.SensorGuard` (built only when a rate is > 0, so the normal loop
@@ -42,16 +24,12 @@ import math
 import mujoco
 import numpy as np
 
-from resadapt.control.clf import RESCLF
 from resadapt.robots.biped import constants as C
-from resadapt.robots.biped.clf_qp import ClfQp
-from resadapt.robots.biped.dynamics import NominalDynamics, stance_dofs
-from resadapt.robots.biped.gain_check import gain_passes
-from resadapt.robots.biped.gait import Gait, load_gait, output_kernel
+from resadapt.robots.biped.controller import BipedController
+from resadapt.robots.biped.controller import build as build_controller
+from resadapt.robots.biped.gait import Gait
 from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.robots.biped.scenarios import BipedConfig
-from resadapt.robots.biped.speed import OverspeedLimiter
-from resadapt.robots.biped.stance_residual import StanceResidual
 from resadapt.sim.faults import SampleAccounting
 from resadapt.sim.push import Pusher
 
@@ -61,28 +39,19 @@ MIN_STEP_TIME_S = 0.1  # a touchdown sooner than this after the last one is not 
 SENSED_FIELDS = ("qpos", "qvel")  # what the controller reads of the plant (with the contacts)
 
 
-def _learning_api():
-    from resadapt.learning import FiniteDifferenceAccel, ResidualModel, make_learner
-
-    return FiniteDifferenceAccel, ResidualModel, make_learner
-
-
-def _lowpass_alpha(cutoff_hz: float) -> float:
-    """First-order low-pass gain per control period for ``cutoff_hz`` (0: no filter)."""
-    if cutoff_hz <= 0.0:
-        return 1.0
-    dt = C.CONTROL_PERIOD_S
-    return dt / (dt + 1.0 / (2.0 * math.pi * cutoff_hz))
-
-
 class BipedRobot(SampleAccounting):
+    """RABBIT's plant with ``controller`` ("nominal" or "residual"; see module)."""
+
     control_period_s = C.CONTROL_PERIOD_S
     camera_body = "torso"
 
     def __init__(self, config: BipedConfig, controller: str, seed: int, gait: Gait | None = None):
         self.config = config
-        self.controller = controller
+        self.controller_name = controller
         self.seed = seed
+        self.controller: BipedController = build_controller(config, controller, gait)
+        self.residual = self.controller.residual  # the ResidualStep, or None
+        self.gait = self.controller.outputs.gait
         plant = PlantParameters(
             body_scale=config.mass_scale.body_scale(),
             input_scale=config.input_scale,
@@ -91,25 +60,6 @@ class BipedRobot(SampleAccounting):
         )
         self.model = build_model(plant)
         self.data = mujoco.MjData(self.model)
-        self.nominal = NominalDynamics(build_model(PlantParameters(), contact=False))
-        self.gait = gait if gait is not None else load_gait(config.gait)
-        clf = RESCLF.design(4, config.clf.eps, rate_scale=config.clf.rate_scale)
-        self.qp = ClfQp(clf, config.torque_limit, config.clf.slack_weight, config.clf.solver,
-                        config.clf.torque_weight, config.clf.accel_weight,
-                        config.clf.smooth_weight, config.clf.accel_target)
-        self.residual = None
-        self._accel = None
-        if controller == "residual":
-            fd, residual_model, make_learner = _learning_api()
-            self._fd_cls = fd
-            lc = config.learner
-            self.residual = StanceResidual(
-                lambda: residual_model(4, 4, make_learner(lc, 4, 4)),
-                window=lc.window if lc.method == "window" else None,
-                restore=config.impact_window == "restore",
-                filter_alpha=_lowpass_alpha(config.sample_cutoff_hz),
-            )
-            self._accel = self._new_accel()
         self._substeps = max(1, round(C.CONTROL_PERIOD_S / C.PHYSICS_TIMESTEP_S))
         self._zero3 = np.zeros(3)
         self.pusher = None  # an external shove on the torso (``push.*``), unknown to the model
@@ -119,36 +69,9 @@ class BipedRobot(SampleAccounting):
         self._floor = m.geom("floor").id
         self._foot_geom = (m.geom("right_foot").id, m.geom("left_foot").id)
         self._toe_site = (m.site("right_toe").id, m.site("left_toe").id)
-        self.qp_failures = 0
-        self.model_fallbacks = 0  # steps where the corrected gain failed the gain check
-        self._model_fallback = False
         self.n_impacts = 0
         self._last_impact_s = -math.inf
-        sc = config.speed
-        self.speed = OverspeedLimiter(self.gait, sc.gain, sc.max_mps, sc.max_offset_rad)
-        self._alpha = self.speed.alpha
-        self.stance = C.RIGHT
-        self._skip = 0
-        self._prev_u = np.zeros(4)
-        self._prev_a = np.zeros((4, 4))
-        self._prev_b = np.zeros(4)
-        self._have_prev = False
-        self._s = 0.0
-        self._y = np.zeros(4)
-        self._dy = np.zeros(4)
-        self._eta = np.zeros(8)
-        self._jac_y = np.zeros((4, 7))
-        self._jy_dqd = np.zeros(4)
-        self._work = np.zeros((3, 4))
-        self._u = np.zeros(4)
-        self._ctrl = np.zeros(4)
-        self._slack = 0.0
-        self._found = True
         self._fall: str | None = None
-        self._rec: dict = {}
-        self._prev_fresh = True  # the last step's reading was fresh (not held)
-        self._nan4 = np.full(4, np.nan)
-        self.skipped_samples = 0  # samples not learned because they span a held reading
         # Sensors: the simulator's data itself, or a fault-injecting guard's held snapshot.
         self.sensors = None
         if config.faults.enabled:
@@ -160,11 +83,23 @@ class BipedRobot(SampleAccounting):
         if config.profile:
             self.enable_profiling()
 
-    # -- setup ---------------------------------------------------------------------------------
-    def _new_accel(self):
-        cutoff = self.config.accel_cutoff_hz
-        return self._fd_cls(4, C.CONTROL_PERIOD_S, cutoff_hz=cutoff if cutoff > 0 else None)
+    # -- counters (the Robot protocol; sensor_faults and rejected_samples: SampleAccounting) --
+    @property
+    def qp_failures(self) -> int:
+        """Steps whose CLF-QP failed and used the fallback law."""
+        return self.controller.qp_failures
 
+    @property
+    def model_fallbacks(self) -> int:
+        """Steps whose corrected gain failed the gain check."""
+        return self.controller.model_fallbacks
+
+    @property
+    def stance(self) -> int:
+        """The stance leg (``constants.RIGHT`` / ``LEFT``)."""
+        return self.controller.stance
+
+    # -- setup ---------------------------------------------------------------------------------
     def reset_state(self, q: np.ndarray, qd: np.ndarray, stance: int = C.RIGHT) -> None:
         """Place the robot at (q, qd) with the stance foot just touching the ground."""
         d = self.data
@@ -174,7 +109,7 @@ class BipedRobot(SampleAccounting):
         toe_z = d.site_xpos[self._toe_site[stance], 2]
         d.qpos[C.IZ] += C.FOOT_RADIUS_M - toe_z
         mujoco.mj_forward(self.model, d)
-        self.stance = stance
+        self.controller.stance = stance
         if self.sensors is not None:  # the held reading starts from this state
             snap = self.sensors.snapshot
             for name in SENSED_FIELDS:
@@ -188,18 +123,19 @@ class BipedRobot(SampleAccounting):
         if self.profiler is not None:
             return
         p = self.profiler = StepProfiler()
+        c = self.controller
         if self.sensors is not None:
             p.wrap(self.sensors, "read", "estimation")
         p.wrap(self, "_swing_foot_touching", "outputs")
         p.wrap(self, "_touchdown", "outputs")
-        p.wrap(self, "_outputs", "outputs")
-        p.wrap(self.nominal, "terms", "nominal_model")
-        if self.residual is not None:
-            p.wrap(self, "_learn", "learner")
-            p.wrap(self.residual, "correct", "learner")
-        p.wrap(self.qp, "build", "qp_build")
-        p.wrap(self.qp, "solve", "qp_solve")  # exclusive of its build
-        p.wrap(self.qp, "fallback", "qp_solve")
+        p.wrap(c.outputs, "update", "outputs")
+        p.wrap(c.nominal, "terms", "nominal_model")
+        if c.residual is not None:
+            p.wrap(c, "learn", "learner")
+            p.wrap(c.residual, "correct", "learner")
+        p.wrap(c.qp, "build", "qp_build")
+        p.wrap(c.qp, "solve", "qp_solve")  # exclusive of its build
+        p.wrap(c.qp, "fallback", "qp_solve")
         p.attach(self)
 
     def timing_breakdown_us(self) -> dict[str, float] | None:
@@ -216,7 +152,7 @@ class BipedRobot(SampleAccounting):
     # -- loop ----------------------------------------------------------------------------------
     def _swing_foot_touching(self) -> bool:
         d = self.data
-        foot = self._foot_geom[1 - self.stance]
+        foot = self._foot_geom[1 - self.controller.stance]
         for i in range(d.ncon):
             g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
             if (g1 == foot and g2 == self._floor) or (g2 == foot and g1 == self._floor):
@@ -224,45 +160,11 @@ class BipedRobot(SampleAccounting):
         return False
 
     def _touchdown(self, q: np.ndarray) -> None:
-        """A step: swap stance, set the next swing (overspeed limiter), re-order the last
-        input, restore the residual's window."""
-        d = self.data
-        self.stance = 1 - self.stance
+        """A step: the controller swaps its stance."""
+        t = self.data.time
         self.n_impacts += 1
-        self._skip = self.config.impact_skip_steps
-        self._alpha = self.speed.touchdown(d.time, float(q[C.IX]))
-        # the motors keep their torques; in the new stance order the halves swap
-        up = self.qp.u_prev
-        up[:] = (up[2], up[3], up[0], up[1])
-        self._last_impact_s = d.time
-        if self.residual is not None:
-            self.residual.touchdown(self.stance)
-
-    def _outputs(self, q: np.ndarray, qd: np.ndarray) -> None:
-        """y, dy, J_y, Jdot_y qd and the phase s of the virtual constraints at (q, qd)."""
-        g = self.gait
-        self._s, _ = output_kernel(q, qd, self.stance, self._alpha, g.theta_start, g.theta_end,
-                                   self._y, self._dy, self._jac_y, self._jy_dqd, self._work)
-
-    def _learn(self, impact: bool, fresh: bool) -> None:
-        """Learn the sample of the last period (label from the difference of dy across it).
-
-        ``fresh`` False: this step's reading is held. Its dy is not differenced, and the
-        samples whose difference spans it (this one and the next) are skipped, counted in
-        ``skipped_samples`` unless the impact hold-off skips them anyway.
-        """
-        if impact:
-            self._accel = self._new_accel()
-        ydd = self._accel.update(self._dy if fresh else self._nan4)
-        spans_held = not (fresh and self._prev_fresh)
-        self._prev_fresh = fresh
-        if self._skip > 0:
-            self._skip -= 1
-        elif spans_held:
-            if self._have_prev:
-                self.skipped_samples += 1
-        elif ydd is not None and self._have_prev:
-            self.residual.learn(self.stance, self._prev_u, ydd, self._prev_a, self._prev_b)
+        self._last_impact_s = t
+        self.controller.touchdown(t, float(q[C.IX]))
 
     def control(self) -> None:
         d = self.data
@@ -274,72 +176,37 @@ class BipedRobot(SampleAccounting):
             snap = self.sensors.snapshot
             q, qd = snap.qpos, snap.qvel
         # a touchdown: the swing foot on the ground late enough in the step (not on a held step)
-        impact = (fresh and self._s >= self.config.impact_min_phase
-                  and d.time - self._last_impact_s >= MIN_STEP_TIME_S
-                  and self._swing_foot_touching())
-        if impact:
+        if (fresh and self.controller.outputs.s >= self.config.impact_min_phase
+                and d.time - self._last_impact_s >= MIN_STEP_TIME_S
+                and self._swing_foot_touching()):
             self._touchdown(q)
-        self._outputs(q, qd)
-        if self.residual is not None:
-            self._learn(impact, fresh)
-        a_bar, b_bar = self.nominal.terms(q, qd, self.stance, self._jac_y, self._jy_dqd)
-        if self.residual is not None:
-            a, b = self.residual.correct(a_bar, b_bar)
-            self._model_fallback = not gain_passes(a_bar, a, self.config.min_gain_ratio)
-            if self._model_fallback:
-                b += (a - a_bar) @ self.qp.u_prev
-                a = a_bar
-                self.model_fallbacks += 1
-        else:
-            a, b = a_bar, b_bar
-        eta = self._eta
-        eta[:4] = self._y
-        eta[4:] = self._dy
-        result, _ = self.qp.solve(eta, a, b)
-        if result.found:
-            self._u[:] = result.x[:4]
-            self._slack = float(result.x[4])
-            self._found = True
-        else:
-            self.qp_failures += 1
-            self._u[:] = self.qp.fallback(eta, a, b)
-            self._slack = math.nan
-            self._found = False
-        dofs = stance_dofs(self.stance)
-        for k in range(4):
-            self._ctrl[dofs[k] - 3] = self._u[k]
-        d.ctrl[:] = self._ctrl
-        self._prev_u[:] = self._u
-        self.qp.u_prev[:] = self._u
-        self._prev_a[:] = a_bar
-        self._prev_b[:] = b_bar
-        self._have_prev = True
+        d.ctrl[:] = self.controller.update(q, qd, fresh)
 
     def record(self) -> dict[str, np.ndarray | float]:
         d = self.data
-        if self.residual is not None:
-            w = float(np.linalg.norm(self.residual.weight))
-            bias = float(np.linalg.norm(self.residual.bias))
+        c = self.controller
+        if c.residual is not None:
+            w, bias = c.residual.parameter_norms()
         else:
             w = bias = 0.0
         return {
             "t": float(d.time),
-            "y": self._y.copy(),
-            "dy": self._dy.copy(),
-            "torque": self._ctrl.copy(),
-            "V": self.qp.V,
-            "slack": self._slack,
+            "y": c.outputs.y.copy(),
+            "dy": c.outputs.dy.copy(),
+            "torque": c.torque.copy(),
+            "V": c.qp.V,
+            "slack": c.slack,
             "torso_pitch": float(d.qpos[C.IPITCH]),
             "hip_x": float(d.qpos[C.IX]),
             "hip_z": float(d.qpos[C.IZ]),
             "hip_vx": float(d.qvel[C.IX]),
-            "stance": float(self.stance),
-            "phase": self._s,
+            "stance": float(c.stance),
+            "phase": c.outputs.s,
             "residual_weight_norm": w,
             "residual_bias_norm": bias,
-            "qp_found": float(self._found),
-            "model_fallback": float(self._model_fallback),
-            "step_offset": self.speed.offset_rad,
+            "qp_found": float(c.found),
+            "model_fallback": float(c.model_fallback),
+            "step_offset": c.speed.offset_rad,
             "push_force": self.pusher.force if self.pusher is not None else self._zero3,
         }
 
@@ -412,9 +279,5 @@ def biped_metrics(series: dict[str, np.ndarray]) -> dict[str, float]:
 
 
 def build(config: BipedConfig, controller: str, seed: int) -> BipedRobot:
-    from resadapt.errors import UnknownChoiceError
-    from resadapt.robots.spec import CONTROLLERS
-
-    if controller not in CONTROLLERS:
-        raise UnknownChoiceError("controller", controller, CONTROLLERS)
+    """RABBIT with the ``controller`` controller; an unknown name raises UnknownChoiceError."""
     return BipedRobot(config, controller, seed)

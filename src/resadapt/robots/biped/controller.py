@@ -1,0 +1,208 @@
+"""RABBIT's controller: virtual constraints, nominal model, online residual, CLF-QP, speed limit.
+
+Each control period (1 kHz), :meth:`BipedController.update` takes the joint readings (q, qd)
+and returns motor torques:
+
+1. ``outputs`` (:class:`~resadapt.robots.biped.gait.VirtualConstraints`): y, dy, J_y of the
+   Bezier virtual constraints in force;
+2. ``residual`` (a :class:`~resadapt.learning.step.ResidualStep`, residual controller only)
+   learns the last period's sample: label = ydd_measured - (a_bar u + b_bar) of the last step,
+   with ydd_measured the finite difference of dy (over the period in which u was held) and
+   covariate u the torque the plant applied (the QP keeps |u| within the limit the plant clips
+   at, so commanded = applied). Samples whose difference straddles an impact or a held
+   reading, or that fall in the ``impact_skip_steps`` after an impact (the soft impact settles
+   in ~20-30 ms), are not learned from. Covariate and label pass through the same low-pass
+   (``sample_cutoff_hz``, :mod:`~resadapt.robots.biped.stance_residual`);
+3. ``nominal`` (:class:`~resadapt.robots.biped.dynamics.NominalDynamics`): a_bar, b_bar at the
+   measured state, corrected by the residual (a = a_bar + a_res, b = b_bar + b_res, eq. 18).
+   Gain check (:mod:`~resadapt.robots.biped.gain_check`): if ``a_bar^-1 a`` has an eigenvalue
+   with real part below ``min_gain_ratio``, the step uses the nominal gain with the residual's
+   prediction at the last input as offset, ``a = a_bar``, ``b = b_bar + a_res u_prev + b_res``
+   (counted in ``model_fallbacks``);
+4. ``qp`` (:class:`~resadapt.robots.biped.clf_qp.ClfQp`): the CLF-QP gives u (stance order);
+   if it fails, its fallback law (counted in ``qp_failures``). Mapped to the motors.
+
+At a touchdown (:meth:`BipedController.touchdown`; the robot detects it) the stance label
+swaps, ``speed`` (:class:`~resadapt.robots.biped.speed.OverspeedLimiter`) sets the new step's
+swing-hip coefficients, the last input is re-ordered for the new stance (the QP's smoothing
+term and the gain check's offset compare motor with motor), the acceleration estimate and the
+sample filter restart, the hold-off begins and ``windows``
+(:class:`~resadapt.robots.biped.stance_residual.WindowRestore`) may hand the residual the first
+window of this leg's last stance.
+
+Inputs and outputs are stance-relative ([stance hip, stance knee, swing hip, swing knee]);
+torques returned are in motor order [right hip, right knee, left hip, left knee].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from resadapt.control.clf import RESCLF
+from resadapt.errors import UnknownChoiceError
+from resadapt.learning import FiniteDifferenceAccel, make_learner
+from resadapt.learning.step import ResidualStep
+from resadapt.robots.biped import constants as C
+from resadapt.robots.biped.clf_qp import ClfQp
+from resadapt.robots.biped.dynamics import NominalDynamics
+from resadapt.robots.biped.gain_check import RelativeGainCheck
+from resadapt.robots.biped.gait import Gait, VirtualConstraints, load_gait
+from resadapt.robots.biped.model import PlantParameters, build_model
+from resadapt.robots.biped.scenarios import BipedConfig
+from resadapt.robots.biped.speed import OverspeedLimiter
+from resadapt.robots.biped.stance_residual import WindowRestore
+from resadapt.robots.spec import CONTROLLERS
+
+# stance-order inputs after the stance legs swap: [new stance hip, knee, new swing hip, knee]
+SWAP_LEGS = (2, 3, 0, 1)
+
+
+def lowpass_alpha(cutoff_hz: float, dt: float = C.CONTROL_PERIOD_S) -> float:
+    """First-order low-pass gain per period ``dt`` [s] for ``cutoff_hz`` (0: no filter)."""
+    if cutoff_hz <= 0.0:
+        return 1.0
+    return dt / (dt + 1.0 / (2.0 * math.pi * cutoff_hz))
+
+
+class BipedController:
+    """Torques [N m] from joint readings, with the online residual when given one (see module).
+
+    Parts: ``outputs``, ``nominal``, ``residual`` (None: the nominal controller), ``windows``
+    (None: no window restore), ``accel`` (the finite difference that measures ydd), ``qp``,
+    ``speed``. ``stance`` is the stance leg (``constants.RIGHT`` / ``LEFT``).
+    """
+
+    def __init__(self, config: BipedConfig, gait: Gait, residual: ResidualStep | None = None,
+                 windows: WindowRestore | None = None,
+                 accel: FiniteDifferenceAccel | None = None):
+        self.config = config
+        sc = config.speed
+        self.speed = OverspeedLimiter(gait, sc.gain, sc.max_mps, sc.max_offset_rad)
+        self.outputs = VirtualConstraints(gait, self.speed.alpha)
+        self.nominal = NominalDynamics(build_model(PlantParameters(), contact=False))
+        cc = config.clf
+        clf = RESCLF.design(4, cc.eps, rate_scale=cc.rate_scale)
+        self.qp = ClfQp(clf, config.torque_limit, cc.slack_weight, cc.solver, cc.torque_weight,
+                        cc.accel_weight, cc.smooth_weight, cc.accel_target)
+        self.residual = residual
+        self.windows = windows
+        if residual is not None and accel is None:
+            accel = FiniteDifferenceAccel(4, C.CONTROL_PERIOD_S)
+        self.accel = accel
+        self.stance = C.RIGHT
+        self.u = np.zeros(4)  # this step's input, stance order [N m]
+        self.torque = np.zeros(4)  # the same in motor order [N m]
+        self.slack = 0.0  # the QP's slack (NaN when it failed)
+        self.found = True  # the QP found a solution this step
+        self.qp_failures = 0
+        self.hold_off = 0  # control steps still not learned from after the last impact
+        self._nan4 = np.full(4, np.nan)
+
+    # -- counters --------------------------------------------------------------------------
+    @property
+    def model_fallback(self) -> bool:
+        """This step's corrected gain failed the gain check."""
+        return self.residual is not None and self.residual.fallback
+
+    @property
+    def model_fallbacks(self) -> int:
+        """Steps whose corrected gain failed the gain check."""
+        return 0 if self.residual is None else self.residual.fallbacks
+
+    # -- events ----------------------------------------------------------------------------
+    def touchdown(self, t_s: float, hip_x_m: float) -> None:
+        """The swing foot landed at time ``t_s`` [s] with the hip at ``hip_x_m`` [m]: a step."""
+        self.stance = 1 - self.stance
+        self.speed.touchdown(t_s, hip_x_m)  # edits outputs.alpha in place
+        # the motors keep their torques; in the new stance order the halves swap
+        up = self.qp.u_prev
+        up[:] = (up[2], up[3], up[0], up[1])
+        residual = self.residual
+        if residual is not None:
+            self.hold_off = self.config.impact_skip_steps
+            self.accel.reset()  # no difference across the impact
+            residual.permute_held_input(SWAP_LEGS)
+            residual.restart_filter()
+            if self.windows is not None:
+                self.windows.touchdown(self.stance, residual)
+
+    # -- the control step ------------------------------------------------------------------
+    def learn(self, fresh: bool) -> None:
+        """Label the last period's sample with ydd from the difference of dy and learn it.
+
+        ``fresh`` False: this step's reading is held; its dy is not differenced, and the
+        samples whose difference spans it (this one and the next) are skipped (the residual
+        counts them, unless the impact hold-off leaves them out anyway).
+        """
+        ydd = self.accel.update(self.outputs.dy if fresh else self._nan4)
+        usable = self.hold_off == 0
+        if not usable:
+            self.hold_off -= 1
+        residual = self.residual
+        if residual.learn(ydd, fresh, usable) and self.windows is not None:
+            self.windows.collect(self.stance, residual.covariate, residual.label)
+
+    def update(self, q: np.ndarray, qd: np.ndarray, fresh: bool = True) -> np.ndarray:
+        """Motor torques [N m] for the readings (q, qd) (``fresh`` False: a held reading).
+
+        The returned array is reused by the next call.
+        """
+        out = self.outputs
+        stance = self.stance
+        out.update(q, qd, stance)
+        residual = self.residual
+        if residual is not None:
+            self.learn(fresh)
+        a_bar, b_bar = self.nominal.terms(q, qd, stance, out.jac_y, out.jy_dqd)
+        if residual is None:
+            a, b = a_bar, b_bar
+        else:
+            a, b = residual.correct(a_bar, b_bar)
+        qp = self.qp
+        u = self.u
+        result = qp.solve(out.eta, a, b)
+        if result.found:
+            x = result.x
+            u[:] = x[:4]
+            self.slack = float(x[4])
+            self.found = True
+        else:
+            self.qp_failures += 1
+            u[:] = qp.fallback(out.eta, a, b)
+            self.slack = math.nan
+            self.found = False
+        qp.u_prev[:] = u
+        if residual is not None:
+            residual.hold(u)
+        torque = self.torque
+        if stance == C.RIGHT:
+            torque[:] = u
+        else:
+            torque[:2] = u[2:]
+            torque[2:] = u[:2]
+        return torque
+
+
+def build(config: BipedConfig, name: str, gait: Gait | None = None) -> BipedController:
+    """The ``name`` controller ("nominal" or "residual") for ``config``; an unknown name raises
+    UnknownChoiceError naming the valid ones."""
+    if name not in CONTROLLERS:
+        raise UnknownChoiceError("biped controller", name, CONTROLLERS)
+    gait = gait if gait is not None else load_gait(config.gait)
+    if name == "nominal":
+        return BipedController(config, gait)
+    lc = config.learner
+    ratio = config.min_gain_ratio
+    residual = ResidualStep(
+        make_learner(lc, 4, 4), n_inputs=4, n_outputs=4,
+        gain_check=None if ratio == -math.inf else RelativeGainCheck(ratio),
+        filter_alpha=lowpass_alpha(config.sample_cutoff_hz),
+    )
+    windows = None
+    if config.impact_window == "restore" and lc.method == "window":
+        windows = WindowRestore(lambda: make_learner(lc, 4, 4), lc.window)
+    cutoff = config.accel_cutoff_hz
+    accel = FiniteDifferenceAccel(4, C.CONTROL_PERIOD_S, cutoff_hz=cutoff if cutoff > 0 else None)
+    return BipedController(config, gait, residual, windows, accel)
