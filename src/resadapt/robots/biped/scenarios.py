@@ -1,4 +1,4 @@
-"""RABBIT's config (frozen dataclasses, dotted ``--set`` keys) and named scenarios (SPEC 3.2).
+"""RABBIT's config (frozen dataclasses, dotted ``--set`` keys) and named scenarios.
 
 Every leaf is a ``--set`` key, e.g. ``mass_scale=2``, ``clf.eps=0.02``, ``learner.window=10``,
 ``faults.dropout_rate=0.01``, ``faults.sensor_nan_rate=0.01``, ``profile=true``.
