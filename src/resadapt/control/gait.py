@@ -9,12 +9,28 @@ swing, with two 0.05 s four-foot phases per cycle.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from resadapt.errors import ConfigError
 
 
+@njit(cache=True)
+def _schedule(t_s, period_s, duty, offsets, first, in_stance, phase, lift_off, touch_down):
+    """Fill the schedule at ``t_s`` in place; True if some leg lifted off (see update)."""
+    lifted = False
+    for leg in range(offsets.shape[0]):
+        cycle = (t_s / period_s + offsets[leg]) % 1.0
+        stance = cycle < duty
+        lift_off[leg] = not first and in_stance[leg] and not stance
+        touch_down[leg] = not first and not in_stance[leg] and stance
+        lifted = lifted or lift_off[leg]
+        in_stance[leg] = stance
+        phase[leg] = cycle / duty if stance else (cycle - duty) / (1.0 - duty)
+    return lifted
+
+
 class PeriodicGait:
-    """Contact schedule: ``update(t_s)`` fills ``in_stance``, ``phase`` and ``swing_phase``.
+    """Contact schedule: ``update(t_s)`` fills ``in_stance`` and ``phase`` of every leg.
 
     ``phase`` is the leg's phase in its current stance or swing segment, in [0, 1).
     ``lift_off`` flags legs that switched from stance to swing at this update, ``touch_down``
@@ -28,13 +44,12 @@ class PeriodicGait:
             raise ConfigError(f"gait duty must be in (0, 1), got {duty!r}")
         self.period_s = float(period_s)
         self.duty = float(duty)
-        self.offsets = np.asarray(offsets, dtype=float)
+        self.offsets = np.ascontiguousarray(offsets, dtype=float)
         n = self.offsets.shape[0]
         self.in_stance = np.ones(n, dtype=bool)
         self.phase = np.zeros(n)
         self.lift_off = np.zeros(n, dtype=bool)
         self.touch_down = np.zeros(n, dtype=bool)
-        self._cycle = np.zeros(n)
         self._first = True
 
     @classmethod
@@ -50,18 +65,12 @@ class PeriodicGait:
     def swing_duration_s(self) -> float:
         return (1.0 - self.duty) * self.period_s
 
-    def update(self, t_s: float) -> None:
-        cycle = np.mod(t_s / self.period_s + self.offsets, 1.0, out=self._cycle)
-        stance = cycle < self.duty
-        if self._first:
-            self.lift_off[:] = False
-            self.touch_down[:] = False
-            self._first = False
-        else:
-            np.logical_and(self.in_stance, ~stance, out=self.lift_off)
-            np.logical_and(~self.in_stance, stance, out=self.touch_down)
-        self.in_stance[:] = stance
-        self.phase[:] = np.where(stance, cycle / self.duty, (cycle - self.duty) / (1.0 - self.duty))
+    def update(self, t_s: float) -> bool:
+        """The schedule at time ``t_s`` [s]; True if some leg lifted off at this update."""
+        lifted = _schedule(t_s, self.period_s, self.duty, self.offsets, self._first,
+                           self.in_stance, self.phase, self.lift_off, self.touch_down)
+        self._first = False
+        return lifted
 
     def reset(self) -> None:
         self._first = True

@@ -32,12 +32,12 @@ def test_plant_mass_matches_urdf():
 @pytest.mark.parametrize("q", list(_random_pose(RNG, 5)), ids=lambda q: f"q0={q[0]:.2f}")
 def test_foot_positions_match_mujoco(q):
     model, data = load_plant()
-    data.qpos[3] = 1.0
-    data.qpos[7:] = q
+    data.qpos[c.QPOS_TRUNK_QUAT] = (1.0, 0.0, 0.0, 0.0)
+    data.qpos[c.QPOS_JOINTS] = q
     mujoco.mj_forward(model, data)
     feet = foot_positions(q)
     for leg, name in enumerate(c.LEG_NAMES):
-        site = data.site(f"{name}_foot").xpos - data.qpos[:3]
+        site = data.site(f"{name}_foot").xpos - data.qpos[c.QPOS_TRUNK_POS]
         np.testing.assert_allclose(feet[leg], site, atol=1e-9)
 
 
@@ -55,8 +55,8 @@ def test_jacobian_matches_finite_differences(q):
 def test_jacobian_matches_mujoco():
     model, data = load_plant()
     q = _random_pose(RNG)[0]
-    data.qpos[3] = 1.0
-    data.qpos[7:] = q
+    data.qpos[c.QPOS_TRUNK_QUAT] = (1.0, 0.0, 0.0, 0.0)
+    data.qpos[c.QPOS_JOINTS] = q
     mujoco.mj_forward(model, data)
     jac = foot_jacobians(q)
     jp = np.zeros((3, model.nv))
@@ -136,24 +136,91 @@ def test_qp_infeasible_falls_back_without_raising():
 def test_trot_schedule():
     gait = PeriodicGait.trot(0.5, 0.6)
     stance_time = np.zeros(4)
+    was_stance = gait.in_stance.copy()
+    lift_offs = 0
     for i in range(250):
-        gait.update(i * 0.002)
+        lifted = gait.update(i * 0.002)
         stance_time += gait.in_stance * 0.002
         assert gait.in_stance[0] == gait.in_stance[3] and gait.in_stance[1] == gait.in_stance[2]
         assert gait.in_stance.sum() >= 2
+        expected = (was_stance & ~gait.in_stance) if i else np.zeros(4, dtype=bool)
+        np.testing.assert_array_equal(gait.lift_off, expected)
+        assert lifted == gait.lift_off.any()
+        lift_offs += int(gait.lift_off.sum())
+        np.testing.assert_array_less(gait.phase, 1.0)
+        was_stance = gait.in_stance.copy()
     np.testing.assert_allclose(stance_time, 0.3, atol=0.005)
+    assert lift_offs == 4  # one swing per leg per cycle
+
+
+def test_legs_are_named_views_of_the_state():
+    from resadapt.robots.quadruped import SPEC
+
+    robot = SPEC.build(SPEC.default_config(), "nominal", 0)
+    state = robot.estimator.update(robot.controller.gait.in_stance)
+    assert [leg.name for leg in state.legs] == list(c.LEG_NAMES) and len(state.legs) == 4
+    data = robot.data
+    for leg in state.legs:
+        assert state.legs[leg.name] is leg is state.legs[leg.index]
+        np.testing.assert_array_equal(leg.q, data.qpos[c.QPOS_JOINTS][3 * leg.index:][:3])
+        site = data.site(f"{leg.name}_foot").xpos - data.qpos[c.QPOS_TRUNK_POS]
+        np.testing.assert_allclose(leg.foot_world, site, atol=1e-9)
+    data.qpos[c.QPOS_JOINTS] += 0.1
+    robot.estimator.update(robot.controller.gait.in_stance)
+    assert state.legs.RL.q[2] == data.qpos[c.QPOS_JOINTS][-1]  # views follow the state
+
+
+def test_actuator_limit_clips_and_keeps_the_command():
+    from resadapt.robots.quadruped.robot import actuate
+
+    tau = np.array([-50.0, -33.5, 0.0, 12.0, 40.0, np.nan])
+    cmd, applied, ctrl = np.zeros(6), np.zeros(6), np.zeros(6)
+    actuate(tau, 33.5, cmd, applied, ctrl)
+    np.testing.assert_array_equal(cmd, tau)
+    np.testing.assert_array_equal(applied, [-33.5, -33.5, 0.0, 12.0, 33.5, np.nan])
+    np.testing.assert_array_equal(ctrl, applied)
+    actuate(tau, np.inf, cmd, applied, ctrl)
+    np.testing.assert_array_equal(applied, tau)
+
+
+def test_leg_torques_give_stance_torques_and_the_wrench():
+    """The fused leg kernel: stance legs get J' R' (-f), and the wrench is G f."""
+    from resadapt.robots.quadruped.controller import leg_torques, stance_torques
+    from resadapt.robots.quadruped.swing import swing_settings
+
+    rng = np.random.default_rng(3)
+    q = np.tile(c.STANDING_POSE, 4) + rng.uniform(-0.2, 0.2, 12)
+    rot = np.zeros((3, 3))
+    quat_to_rot(np.array([1.0, 0.05, -0.03, 0.2]), rot)
+    feet_body = foot_positions(q)
+    feet, jac = feet_body @ rot.T, foot_jacobians(q)
+    g = np.zeros((6, 12))
+    fill_grasp_map(feet, g)
+    forces = rng.normal(size=12) * 20.0
+    contact = np.array([True, False, False, True])
+    settings = swing_settings(0.3, 0.03, -0.23, 0.1, (0.5, 0.0), 0.0, np.full(3, 100.0),
+                              np.array([1.0, 2.0, 2.0]))
+    tau, q_des, wrench = np.zeros(12), np.zeros(12), np.zeros(6)
+    leg_torques(contact, np.array([0.0, 0.5, 0.5, 0.0]), feet_body.copy(), rot, rot,
+                np.zeros(6), q, np.zeros(12), jac, forces, g, settings, tau, q_des, wrench)
+    ref = np.zeros(12)
+    stance_torques(contact, jac, rot, forces, ref)
+    for leg in (0, 3):
+        np.testing.assert_array_equal(tau[3 * leg:3 * leg + 3], ref[3 * leg:3 * leg + 3])
+    np.testing.assert_allclose(wrench, g @ forces, rtol=1e-12, atol=1e-12)
+    assert np.isfinite(tau).all() and np.isfinite(q_des[3:9]).all()
 
 
 def test_payload_mass_changes_gravity_load():
     model, data = load_plant()
     pid = model.body("payload").id
-    data.qpos[3] = 1.0
-    data.qpos[7:] = np.tile(c.STANDING_POSE, 4)
+    data.qpos[c.QPOS_TRUNK_QUAT] = (1.0, 0.0, 0.0, 0.0)
+    data.qpos[c.QPOS_JOINTS] = np.tile(c.STANDING_POSE, 4)
     loads = []
     for mass in (0.0, 10.0):
         set_payload_mass(model, pid, mass)
         mujoco.mj_forward(model, data)
-        loads.append(data.qfrc_bias[2])  # vertical gravity load on the free joint [N]
+        loads.append(data.qfrc_bias[c.IZ])  # vertical gravity load on the free joint [N]
     assert loads[1] - loads[0] == pytest.approx(10.0 * 9.81, rel=1e-6)
 
 

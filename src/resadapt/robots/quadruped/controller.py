@@ -37,7 +37,7 @@ from .config import QuadrupedConfig
 from .constants import FOOT_RADIUS_M, GRAVITY, NOMINAL_INERTIA_BODY, NOMINAL_MASS_KG
 from .estimator import BaseState
 from .stance_qp import StanceForceQP
-from .swing import NEUTRAL_FEET_BODY, swing_torques
+from .swing import swing_leg_torques, swing_settings
 
 
 @njit(cache=True)
@@ -84,20 +84,47 @@ def desired_accel(rot, height, v_world, omega_world, yaw, height_cmd, v_cmd_h, w
 
 
 @njit(cache=True)
+def stance_leg_torques(leg, jac, rot, forces, out_tau):
+    """tau_leg = J' R' (-f_leg) for a stance leg: the foot pushes the ground with -f."""
+    fb0 = -(rot[0, 0] * forces[3 * leg] + rot[1, 0] * forces[3 * leg + 1]
+            + rot[2, 0] * forces[3 * leg + 2])
+    fb1 = -(rot[0, 1] * forces[3 * leg] + rot[1, 1] * forces[3 * leg + 1]
+            + rot[2, 1] * forces[3 * leg + 2])
+    fb2 = -(rot[0, 2] * forces[3 * leg] + rot[1, 2] * forces[3 * leg + 1]
+            + rot[2, 2] * forces[3 * leg + 2])
+    for j in range(3):
+        out_tau[3 * leg + j] = (jac[leg, 0, j] * fb0 + jac[leg, 1, j] * fb1
+                                + jac[leg, 2, j] * fb2)
+
+
+@njit(cache=True)
 def stance_torques(contact, jac, rot, forces, out_tau):
-    """tau_leg = J' R' (-f_leg) for stance legs: the foot pushes the ground with -f."""
+    """:func:`stance_leg_torques` of every stance leg (swing legs untouched)."""
+    for leg in range(4):
+        if contact[leg]:
+            stance_leg_torques(leg, jac, rot, forces, out_tau)
+
+
+@njit(cache=True)
+def leg_torques(contact, phase, start_h, rot, heading, twist, q, qd, jac, forces, g_map,
+                swing, out_tau, out_q_des, out_wrench):
+    """All 12 joint torques and the wrench the stance forces exert.
+
+    Stance legs: ``J' R' (-f)``; swing legs: PD toward their trajectory points (``swing``, the
+    settings of :mod:`.swing`), with the trunk velocity ``twist[:3]`` in the heading frame for
+    the Raibert targets. ``out_wrench = G f``, the residual's input u this step.
+    """
+    v_body = np.dot(rot.T, twist[:3])  # BLAS products: the rounding of numpy's @
+    vh_x = np.dot(heading[0], v_body)
+    vh_y = np.dot(heading[1], v_body)
     for leg in range(4):
         if not contact[leg]:
-            continue
-        fb0 = -(rot[0, 0] * forces[3 * leg] + rot[1, 0] * forces[3 * leg + 1]
-                + rot[2, 0] * forces[3 * leg + 2])
-        fb1 = -(rot[0, 1] * forces[3 * leg] + rot[1, 1] * forces[3 * leg + 1]
-                + rot[2, 1] * forces[3 * leg + 2])
-        fb2 = -(rot[0, 2] * forces[3 * leg] + rot[1, 2] * forces[3 * leg + 1]
-                + rot[2, 2] * forces[3 * leg + 2])
-        for j in range(3):
-            out_tau[3 * leg + j] = (jac[leg, 0, j] * fb0 + jac[leg, 1, j] * fb1
-                                    + jac[leg, 2, j] * fb2)
+            swing_leg_torques(leg, phase[leg], start_h[leg], vh_x, vh_y, twist[5], swing,
+                              heading, q, qd, out_tau, out_q_des)
+    for leg in range(4):
+        if contact[leg]:
+            stance_leg_torques(leg, jac, rot, forces, out_tau)
+    np.dot(g_map, forces, out_wrench)
 
 
 class TrotController:
@@ -123,14 +150,16 @@ class TrotController:
         self.kp = np.array(gains.kp, dtype=float)
         self.kd = np.array(gains.kd, dtype=float)
         self.max_acc = np.array(gains.max_accel, dtype=float)
-        self.swing_kp = np.full(3, gait.swing_kp)
-        self.swing_kd = np.array([gait.swing_kd * 0.5, gait.swing_kd, gait.swing_kd])
         self.inv_mass = 1.0 / NOMINAL_MASS_KG
         self.inv_inertia_body = np.linalg.inv(NOMINAL_INERTIA_BODY)
         self.height_cmd = float(config.height)
         self.v_cmd_h = np.array([config.command.vx, config.command.vy])
         self.wz_cmd = float(config.command.wz)
-        self.target_z = -(self.height_cmd - FOOT_RADIUS_M) - 0.01
+        target_z = -(self.height_cmd - FOOT_RADIUS_M) - 0.01  # 1 cm into the ground
+        self.swing_settings = swing_settings(
+            self.gait.stance_duration_s, gait.raibert_gain, target_z, gait.swing_height,
+            self.v_cmd_h, self.wz_cmd, np.full(3, gait.swing_kp),
+            np.array([gait.swing_kd * 0.5, gait.swing_kd, gait.swing_kd]))
         # work arrays
         self.a_bar = np.zeros((6, 6))
         self.b_bar = np.zeros(6)
@@ -139,14 +168,11 @@ class TrotController:
         self.tau = np.zeros(12)
         self.q_des = np.zeros(12)
         self.start_h = np.zeros((4, 3))
-        self.v_h = np.zeros(2)
-        self.swing = np.zeros(4, dtype=bool)
         self.wrench = np.zeros(6)  # u = G f of this step
         self.qp_failures = 0
         self.last_accel = np.full(6, np.nan)  # the acceleration of the last labelled sample
         self.residual = residual
         self.accel = accel
-        self.velocity6 = np.zeros(6)
         self._nan6 = np.full(6, np.nan)
         self._prev_fresh = True
 
@@ -165,12 +191,8 @@ class TrotController:
         differenced, and the residual skips the samples whose acceleration spans the held
         reading (this one and the next).
         """
-        if sample_ok:
-            self.velocity6[:3] = state.v_world
-            self.velocity6[3:] = state.omega_world
-            acc = self.accel.update(self.velocity6)
-        else:
-            acc = self.accel.update(self._nan6)  # refused: the next difference spans the gap
+        # a held reading is refused by the difference: the next one spans the gap
+        acc = self.accel.update(state.twist_world if sample_ok else self._nan6)
         if acc is not None and sample_ok and self._prev_fresh:
             self.last_accel[:] = acc
         self._prev_fresh = sample_ok
@@ -179,8 +201,7 @@ class TrotController:
     def _schedule(self, t: float, state: BaseState) -> None:
         """Gait phase at ``t``; latch the lift-off foot positions of legs starting a swing."""
         gait = self.gait
-        gait.update(t)
-        if gait.lift_off.any():
+        if gait.update(t):
             lifted = state.foot_body @ state.heading_from_body.T
             self.start_h[gait.lift_off] = lifted[gait.lift_off]
 
@@ -190,18 +211,10 @@ class TrotController:
                       self.b_bar)
 
     def _legs(self, state: BaseState, contact: np.ndarray, forces: np.ndarray) -> None:
-        """Swing-leg PD to the Raibert targets, stance torques ``J' R' (-f)``."""
-        gait = self.gait
-        np.logical_not(contact, out=self.swing)
-        hfb = state.heading_from_body
-        self.v_h[0] = hfb[0] @ (state.rot.T @ state.v_world)
-        self.v_h[1] = hfb[1] @ (state.rot.T @ state.v_world)
-        swing_torques(self.swing, gait.phase, self.start_h, self.v_h, state.omega_world[2],
-                      self.v_cmd_h, self.wz_cmd, gait.stance_duration_s,
-                      self.config.gait.raibert_gain, self.target_z, self.config.gait.swing_height,
-                      hfb.T, state.q, state.qd, self.swing_kp, self.swing_kd, NEUTRAL_FEET_BODY,
-                      self.tau, self.q_des)
-        stance_torques(contact, state.jac, state.rot, forces, self.tau)
+        """Swing-leg PD to the Raibert targets, stance torques ``J' R' (-f)``, wrench G f."""
+        leg_torques(contact, self.gait.phase, self.start_h, state.rot, state.heading_from_body,
+                    state.twist_world, state.q, state.qd, state.jac, forces, self.qp.G,
+                    self.swing_settings, self.tau, self.q_des, self.wrench)
 
     def compute(self, t: float, state: BaseState, sample_ok: bool = True) -> np.ndarray:
         """Torques (12,) [N m], before the actuator limit.
@@ -223,9 +236,7 @@ class TrotController:
                                state.jac, state.rot)
         if not result.found:
             self.qp_failures += 1
-        forces = self.qp.forces
-        self.wrench[:] = self.qp.G @ forces
-        self._legs(state, contact, forces)
+        self._legs(state, contact, self.qp.forces)
         if residual is not None:
             residual.hold(self.wrench)  # learned at the next step, once its pdd is measured
         return self.tau

@@ -25,16 +25,9 @@ from numba import njit
 
 from resadapt.learning.step import MovingAverage
 
-from .constants import (
-    FOOT_RADIUS_M,
-    IZ,
-    QPOS_JOINTS,
-    QPOS_TRUNK_QUAT,
-    QVEL_JOINTS,
-    QVEL_TRUNK_ANGULAR,
-    QVEL_TRUNK_LINEAR,
-)
+from .constants import FOOT_RADIUS_M, IJOINT_POS, IJOINT_VEL, IOMEGA, IQUAT, IZ, N_JOINTS
 from .kinematics import legs_fk_jac
+from .legs import Legs
 
 # Noise standard deviations at sensor_noise = 1 (per 2 ms sample).
 ACCEL_NOISE = 0.3  # [m/s^2]
@@ -111,22 +104,106 @@ def _leg_odometry(contact, rot, jac, qd, omega_body, foot_body, out_v):
     return n
 
 
+@njit(cache=True)
+def _exact_state(qpos, qvel, q, qd, omega_body, twist, rot, foot_body, jac, foot_world,
+                 heading):
+    """The simulator's state, read exactly: joints, trunk twist, kinematics; returns yaw."""
+    for i in range(N_JOINTS):
+        q[i] = qpos[IJOINT_POS + i]
+        qd[i] = qvel[IJOINT_VEL + i]
+    for i in range(3):
+        omega_body[i] = qvel[IOMEGA + i]
+        twist[i] = qvel[i]
+    return _kinematic_state(qpos[IQUAT:IQUAT + 4], omega_body, q, rot, twist[3:], foot_body,
+                            jac, foot_world, heading)
+
+
+@njit(cache=True)
+def _kalman_state(qpos, qvel, sensordata, adr, noise, contact, q, qd, omega_body, twist, rot,
+                  foot_body, jac, foot_world, heading, quat, kf, filter_v):
+    """Noisy readings, kinematics, and the velocity Kalman filter's predict and update.
+
+    ``noise`` (33,): standard normals times the noise scale (empty: no noise) for the joint
+    angles (12), joint velocities (12), gyro (3), orientation (3, a small body-frame rotation)
+    and accelerometer (3). ``adr`` = (accelerometer, gyro) addresses in ``sensordata``. ``kf``
+    = (P, accel variance, odometry variance, dt, gravity, height, have height): the filter's
+    scalar covariance and settings, and the last stance-feet height. Returns yaw.
+    """
+    acc_adr, gyro_adr = adr[0], adr[1]
+    for i in range(N_JOINTS):
+        q[i] = qpos[IJOINT_POS + i]
+        qd[i] = qvel[IJOINT_VEL + i]
+    for i in range(4):
+        quat[i] = qpos[IQUAT + i]
+    acc = np.empty(3)
+    for i in range(3):
+        omega_body[i] = sensordata[gyro_adr + i]
+        acc[i] = sensordata[acc_adr + i]
+    if noise.shape[0] > 0:
+        for i in range(N_JOINTS):
+            q[i] += noise[i] * JOINT_ANGLE_NOISE
+            qd[i] += noise[12 + i] * JOINT_VELOCITY_NOISE
+        for i in range(3):
+            omega_body[i] += noise[24 + i] * GYRO_NOISE
+        half = 0.5 * ORIENTATION_NOISE
+        d0, d1, d2 = noise[27] * half, noise[28] * half, noise[29] * half
+        w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+        quat[0] = w - x * d0 - y * d1 - z * d2
+        quat[1] = x + w * d0 + y * d2 - z * d1
+        quat[2] = y + w * d1 + z * d0 - x * d2
+        quat[3] = z + w * d2 + x * d1 - y * d0
+        for i in range(3):
+            acc[i] = acc[i] + noise[30 + i] * ACCEL_NOISE
+    yaw = _kinematic_state(quat, omega_body, q, rot, twist[3:], foot_body, jac, foot_world,
+                           heading)
+    # predict: v += (R a_imu - g) dt, P += accel variance
+    dt = kf[3]
+    a_world = np.dot(rot, acc)  # numpy's own product (BLAS), as the estimator always had
+    a_world[2] -= kf[4]
+    for i in range(3):
+        filter_v[i] += a_world[i] * dt
+    kf[0] += kf[1]
+    odo = np.empty(3)
+    if _leg_odometry(contact, rot, jac, qd, omega_body, foot_body, odo):
+        gain = kf[0] / (kf[0] + kf[2])
+        for i in range(3):
+            filter_v[i] += gain * (odo[i] - filter_v[i])
+        kf[0] *= 1.0 - gain
+    # height above flat ground from the stance feet
+    n, h = 0, 0.0
+    for leg in range(4):
+        if contact[leg]:
+            n += 1
+            h -= foot_world[leg, 2]
+    if n:
+        kf[5] = h / n + FOOT_RADIUS_M
+        kf[6] = 1.0
+    return yaw
+
+
 class BaseState:
-    """What the controller knows of the robot at one control step."""
+    """What the controller knows of the robot at one control step.
+
+    Arrays are preallocated and filled in place; ``v_world`` and ``omega_world`` are the two
+    halves of ``twist_world`` (the velocity whose difference is the measured acceleration).
+    ``legs`` names the per-leg rows: ``state.legs.FL.foot_body``.
+    """
 
     def __init__(self):
         self.rot = np.eye(3)  # world from trunk
         self.heading_from_body = np.eye(3)  # Rz(yaw)' R
         self.yaw = 0.0
         self.omega_body = np.zeros(3)  # [rad/s]
-        self.omega_world = np.zeros(3)  # [rad/s]
-        self.v_world = np.zeros(3)  # trunk origin [m/s]
+        self.twist_world = np.zeros(6)  # (v_world [m/s], omega_world [rad/s])
+        self.v_world = self.twist_world[:3]  # trunk origin
+        self.omega_world = self.twist_world[3:]
         self.height_m = 0.0
-        self.q = np.zeros(12)
-        self.qd = np.zeros(12)
+        self.q = np.zeros(12)  # [rad]
+        self.qd = np.zeros(12)  # [rad/s]
         self.foot_body = np.zeros((4, 3))  # foot centres relative to the trunk, trunk frame
         self.foot_world = np.zeros((4, 3))  # same vectors in world axes
         self.jac = np.zeros((4, 3, 3))  # d foot_body / d q_leg
+        self.legs = Legs(self)
 
 
 class GroundTruthEstimator:
@@ -137,20 +214,16 @@ class GroundTruthEstimator:
     def __init__(self, model, data):
         self.data = data
         self.state = BaseState()
+        # views of the readings (their buffers never move), kept to skip the lookups per step
+        self._qpos, self._qvel = data.qpos, data.qvel
 
     def reset(self) -> None:
         pass
 
     def update(self, contact) -> BaseState:
-        d, st = self.data, self.state
-        qpos, qvel = d.qpos, d.qvel
-        st.q[:] = qpos[QPOS_JOINTS]
-        st.qd[:] = qvel[QVEL_JOINTS]
-        st.omega_body[:] = qvel[QVEL_TRUNK_ANGULAR]
-        st.yaw = _kinematic_state(qpos[QPOS_TRUNK_QUAT], st.omega_body, st.q, st.rot,
-                                  st.omega_world, st.foot_body, st.jac, st.foot_world,
-                                  st.heading_from_body)
-        st.v_world[:] = qvel[QVEL_TRUNK_LINEAR]
+        st, qpos = self.state, self._qpos
+        st.yaw = _exact_state(qpos, self._qvel, st.q, st.qd, st.omega_body, st.twist_world,
+                              st.rot, st.foot_body, st.jac, st.foot_world, st.heading_from_body)
         st.height_m = float(qpos[IZ])
         return st
 
@@ -166,70 +239,43 @@ class KalmanEstimator:
         import mujoco
 
         self.model, self.data = model, data
+        self._qpos, self._qvel, self._sensordata = data.qpos, data.qvel, data.sensordata
         self.dt = float(dt)
         self.rng = rng
         self.noise_scale = float(noise_scale)
         self.state = BaseState()
         self.accel_variance = float(accel_variance)
         self.odometry_variance = float(odometry_variance)
-        self.gravity = np.array([0.0, 0.0, -gravity])
+        self.gravity = float(gravity)
         acc = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "imu_acc")
         gyro = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "imu_gyro")
-        self._acc_adr = int(model.sensor_adr[acc])
-        self._gyro_adr = int(model.sensor_adr[gyro])
+        self._adr = np.array([model.sensor_adr[acc], model.sensor_adr[gyro]], dtype=np.int64)
         self.filter_v = np.zeros(3)
-        self.filter_p = 0.1  # scalar: the three axes are decoupled and identical
+        # P (scalar: the three axes are decoupled and identical), the kernel's settings, the
+        # last stance-feet height and whether there is one
+        self._kf = np.array([0.1, self.accel_variance, self.odometry_variance, self.dt,
+                             self.gravity, 0.0, 0.0])
         self.average = MovingAverage(3, window)
         self._quat = np.zeros(4)
-        self._odo = np.zeros(3)
-        self._acc_world = np.zeros(3)
-        self._h_last = None
+        self._noise = np.zeros(33 if self.noise_scale > 0 else 0)
+
+    @property
+    def filter_p(self) -> float:
+        """The filter's velocity variance [m^2/s^2] per axis."""
+        return float(self._kf[0])
 
     def reset(self) -> None:
         self.filter_v[:] = 0.0
 
     def update(self, contact) -> BaseState:
-        d, st = self.data, self.state
-        s = self.noise_scale
-        # Sensors.
-        st.q[:] = d.qpos[QPOS_JOINTS]
-        st.qd[:] = d.qvel[QVEL_JOINTS]
-        gyro = d.sensordata[self._gyro_adr: self._gyro_adr + 3]
-        acc = d.sensordata[self._acc_adr: self._acc_adr + 3]
-        self._quat[:] = d.qpos[QPOS_TRUNK_QUAT]
-        st.omega_body[:] = gyro
-        if s > 0:
-            noise = self.rng.normal(0.0, 1.0, 33) * s
-            st.q += noise[:12] * JOINT_ANGLE_NOISE
-            st.qd += noise[12:24] * JOINT_VELOCITY_NOISE
-            st.omega_body += noise[24:27] * GYRO_NOISE
-            dq = noise[27:30] * (0.5 * ORIENTATION_NOISE)  # small rotation, body frame
-            w, x, y, z = self._quat
-            self._quat[0] = w - x * dq[0] - y * dq[1] - z * dq[2]
-            self._quat[1] = x + w * dq[0] + y * dq[2] - z * dq[1]
-            self._quat[2] = y + w * dq[1] + z * dq[0] - x * dq[2]
-            self._quat[3] = z + w * dq[2] + x * dq[1] - y * dq[0]
-            acc = acc + noise[30:33] * ACCEL_NOISE
-        st.yaw = _kinematic_state(self._quat, st.omega_body, st.q, st.rot, st.omega_world,
-                                  st.foot_body, st.jac, st.foot_world, st.heading_from_body)
-        # Kalman filter on the trunk's world velocity (isotropic, so P is a scalar).
-        self._acc_world[:] = st.rot @ acc
-        self._acc_world += self.gravity
-        self.filter_v += self._acc_world * self.dt
-        self.filter_p += self.accel_variance
-        if _leg_odometry(contact, st.rot, st.jac, st.qd, st.omega_body, st.foot_body,
-                         self._odo):
-            gain = self.filter_p / (self.filter_p + self.odometry_variance)
-            self.filter_v += gain * (self._odo - self.filter_v)
-            self.filter_p *= 1.0 - gain
+        st, noise, kf = self.state, self._noise, self._kf
+        if noise.shape[0]:
+            self.rng.standard_normal(out=noise)
+            noise *= self.noise_scale
+        st.yaw = _kalman_state(self._qpos, self._qvel, self._sensordata, self._adr, noise,
+                               contact, st.q, st.qd, st.omega_body, st.twist_world, st.rot,
+                               st.foot_body, st.jac, st.foot_world, st.heading_from_body,
+                               self._quat, kf, self.filter_v)
         st.v_world[:] = self.average.push(self.filter_v)
-        # Height above flat ground from the stance feet.
-        n, h = 0, 0.0
-        for leg in range(4):
-            if contact[leg]:
-                n += 1
-                h -= st.foot_world[leg, 2]
-        if n:
-            self._h_last = h / n + FOOT_RADIUS_M
-        st.height_m = self._h_last if self._h_last is not None else float(d.qpos[IZ])
+        st.height_m = float(kf[5]) if kf[6] else float(self._qpos[IZ])
         return st

@@ -13,6 +13,7 @@ import math
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from resadapt.errors import UnknownChoiceError
 from resadapt.learning import FiniteDifferenceAccel, make_learner
@@ -34,6 +35,21 @@ FALL_HEIGHT_M = 0.12
 FALL_TILT_RAD = 0.8
 METRICS_AFTER_S = 1.0
 TORQUE_TOL_NM = 1e-6  # QP round-off on the torque rows
+
+
+@njit(cache=True)
+def actuate(tau_cmd, limit, out_cmd, out_tau, out_ctrl):
+    """Keep the command, clip it at +-``limit`` [N m] (the motors), and set the motor inputs.
+    A NaN command stays NaN (the fall detector sees it)."""
+    for i in range(tau_cmd.shape[0]):
+        v = tau_cmd[i]
+        out_cmd[i] = v
+        if v < -limit:
+            v = -limit
+        elif v > limit:
+            v = limit
+        out_tau[i] = v
+        out_ctrl[i] = v
 
 
 def payload_mass_at(config: QuadrupedConfig, t_s: float) -> float:
@@ -99,6 +115,7 @@ class QuadrupedRobot(SampleAccounting):
         self.controller.reset_swing_starts(state)
         self.tau_cmd = np.zeros(12)
         self.tau = np.zeros(12)
+        self._ctrl = self.data.ctrl  # the motors' inputs (a view: MjData never moves them)
         self._rec = self._empty_record()
         self._state = state
         self.profiler = None
@@ -163,11 +180,7 @@ class QuadrupedRobot(SampleAccounting):
         state = self.estimator.update(ctrl.gait.in_stance)
         self._state = state
         tau = ctrl.compute(self.data.time, state, fresh)
-        self.tau_cmd[:] = tau
-        # the actuator limit (np.clip's Python wrapper costs 2x two ufunc calls)
-        np.minimum(np.maximum(tau, -self.torque_limit, out=self.tau), self.torque_limit,
-                   out=self.tau)
-        self.data.ctrl[:] = self.tau
+        actuate(tau, self.torque_limit, self.tau_cmd, self.tau, self._ctrl)
 
     def advance(self) -> None:
         mass = payload_mass_at(self.config, self.data.time)

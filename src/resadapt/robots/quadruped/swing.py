@@ -51,35 +51,53 @@ def swing_point(phase, start, end, height, out):
     out[2] = _parabola(s, start[2], mid, end[2])
 
 
-@njit(cache=True)
-def swing_torques(swing, phase, start_h, v_h, wz, v_cmd, wz_cmd, stance_s, raibert_gain,
-                  target_z, swing_height, rot_body_from_h, q, qd, kp, kd, neutral,
-                  out_tau, out_q_des):
-    """Joint PD torques for swing legs (other legs untouched) toward their trajectory points.
+# The swing legs' settings, in one array for the compiled kernels: stance duration [s], Raibert
+# gain [s], landing height in the heading frame [m], apex height [m], commanded heading-frame
+# velocity (vx, vy [m/s], wz [rad/s]), joint stiffness (3) [N m/rad] and damping (3) [N m s/rad].
+S_STANCE_S, S_RAIBERT, S_TARGET_Z, S_APEX, S_VX, S_VY, S_WZ, S_KP, S_KD = 0, 1, 2, 3, 4, 5, 6, 7, 10
+N_SWING_SETTINGS = 13
 
-    ``rot_body_from_h`` (3, 3) maps heading-frame vectors into the trunk frame.
+
+def swing_settings(stance_s, raibert_gain, target_z, swing_height, v_cmd, wz_cmd, kp,
+                   kd) -> np.ndarray:
+    """The settings array the kernels read (see the ``S_*`` indices)."""
+    out = np.zeros(N_SWING_SETTINGS)
+    out[S_STANCE_S], out[S_RAIBERT] = stance_s, raibert_gain
+    out[S_TARGET_Z], out[S_APEX] = target_z, swing_height
+    out[S_VX], out[S_VY], out[S_WZ] = v_cmd[0], v_cmd[1], wz_cmd
+    out[S_KP:S_KP + 3] = kp
+    out[S_KD:S_KD + 3] = kd
+    return out
+
+
+@njit(cache=True)
+def swing_leg_torques(leg, phase, start_h, vh_x, vh_y, wz, settings, heading, q, qd, out_tau,
+                      out_q_des):
+    """Joint PD torques of swing leg ``leg`` toward its trajectory point at ``phase``.
+
+    ``start_h`` (3,): the lift-off foot position, (vh_x, vh_y) the trunk's heading-frame
+    velocity, ``wz`` its yaw rate; ``heading`` (3, 3) maps trunk-frame vectors into the
+    heading frame (its transpose takes the target back into the trunk frame for the IK).
     """
     end = np.empty(3)
     p_h = np.empty(3)
     p_b = np.empty(3)
     q_leg = np.empty(3)
-    for leg in range(4):
-        if not swing[leg]:
-            continue
-        hx, hy = neutral[leg, 0], neutral[leg, 1]
-        vhx = v_h[0] - wz * hy
-        vhy = v_h[1] + wz * hx
-        chx = v_cmd[0] - wz_cmd * hy
-        chy = v_cmd[1] + wz_cmd * hx
-        end[0] = hx + vhx * stance_s * 0.5 - raibert_gain * (chx - vhx)
-        end[1] = hy + vhy * stance_s * 0.5 - raibert_gain * (chy - vhy)
-        end[2] = target_z
-        swing_point(phase[leg], start_h[leg], end, swing_height, p_h)
-        for i in range(3):
-            p_b[i] = (rot_body_from_h[i, 0] * p_h[0] + rot_body_from_h[i, 1] * p_h[1]
-                      + rot_body_from_h[i, 2] * p_h[2])
-        leg_ik(p_b, leg, q_leg)
-        for j in range(3):
-            k = 3 * leg + j
-            out_q_des[k] = q_leg[j]
-            out_tau[k] = kp[j] * (q_leg[j] - q[k]) - kd[j] * qd[k]
+    hx, hy = NEUTRAL_FEET_BODY[leg, 0], NEUTRAL_FEET_BODY[leg, 1]
+    vhx = vh_x - wz * hy
+    vhy = vh_y + wz * hx
+    wz_cmd = settings[S_WZ]
+    chx = settings[S_VX] - wz_cmd * hy
+    chy = settings[S_VY] + wz_cmd * hx
+    stance_s, raibert_gain = settings[S_STANCE_S], settings[S_RAIBERT]
+    end[0] = hx + vhx * stance_s * 0.5 - raibert_gain * (chx - vhx)
+    end[1] = hy + vhy * stance_s * 0.5 - raibert_gain * (chy - vhy)
+    end[2] = settings[S_TARGET_Z]
+    swing_point(phase, start_h, end, settings[S_APEX], p_h)
+    for i in range(3):
+        p_b[i] = heading[0, i] * p_h[0] + heading[1, i] * p_h[1] + heading[2, i] * p_h[2]
+    leg_ik(p_b, leg, q_leg)
+    for j in range(3):
+        k = 3 * leg + j
+        out_q_des[k] = q_leg[j]
+        out_tau[k] = settings[S_KP + j] * (q_leg[j] - q[k]) - settings[S_KD + j] * qd[k]
