@@ -39,48 +39,61 @@ from .estimator import BaseState
 from .stance_qp import StanceForceQP
 from .swing import swing_leg_torques, swing_settings
 
+_INV_MASS = 1.0 / NOMINAL_MASS_KG
+_INV_INERTIA_BODY = np.linalg.inv(NOMINAL_INERTIA_BODY)
+
 
 @njit(cache=True)
-def nominal_model(rot, inv_mass, inv_inertia_body, gravity, out_a, out_b):
-    """a_bar = blockdiag(I/m, R I_b^-1 R'), b_bar = (0, 0, -g, 0, 0, 0)."""
+def nominal_model(rot, out_a, out_b):
+    """a_bar = blockdiag(I/m, R I_b^-1 R'), b_bar = (0, 0, -g, 0, 0, 0) (the nominal model)."""
     for i in range(6):
         out_b[i] = 0.0
         for j in range(6):
             out_a[i, j] = 0.0
     for i in range(3):
-        out_a[i, i] = inv_mass
+        out_a[i, i] = _INV_MASS
     for i in range(3):
         for j in range(3):
             s = 0.0
             for k in range(3):
                 for m in range(3):
-                    s += rot[i, k] * inv_inertia_body[k, m] * rot[j, m]
+                    s += rot[i, k] * _INV_INERTIA_BODY[k, m] * rot[j, m]
             out_a[3 + i, 3 + j] = s
-    out_b[2] = -gravity
+    out_b[2] = -GRAVITY
+
+
+# The trunk PD's settings, in one array for the kernel: commanded height [m], heading-frame
+# velocity (vx, vy [m/s], wz [rad/s]), stiffness (6), damping (6) and clip (6) on the
+# (x, y, z, roll, pitch, yaw) accelerations.
+P_HEIGHT, P_VX, P_VY, P_WZ, P_KP, P_KD, P_MAX = 0, 1, 2, 3, 4, 10, 16
+N_PD_SETTINGS = 22
 
 
 @njit(cache=True)
-def desired_accel(rot, height, v_world, omega_world, yaw, height_cmd, v_cmd_h, wz_cmd, kp, kd,
-                  max_acc, out):
+def desired_accel(rot, height, twist, yaw, settings, out):
     """PD on (x, y, z, tilt, yaw) in world axes; KP on x, y, yaw are zero by default.
 
-    The tilt error is the rotation vector taking world z to trunk z, ``(-R[1,2], R[0,2], 0)``
-    (roll and pitch for small angles, whatever the yaw).
+    ``twist`` = (v_world, omega_world); ``settings`` see ``P_*``. The tilt error is the
+    rotation vector taking world z to trunk z, ``(-R[1,2], R[0,2], 0)`` (roll and pitch for
+    small angles, whatever the yaw).
     """
+    kp, kd = settings[P_KP:P_KP + 6], settings[P_KD:P_KD + 6]
+    vx_cmd, vy_cmd = settings[P_VX], settings[P_VY]
     cy, sy = math.cos(yaw), math.sin(yaw)
-    vdx = cy * v_cmd_h[0] - sy * v_cmd_h[1]
-    vdy = sy * v_cmd_h[0] + cy * v_cmd_h[1]
-    out[0] = kd[0] * (vdx - v_world[0])
-    out[1] = kd[1] * (vdy - v_world[1])
-    out[2] = kp[2] * (height_cmd - height) + kd[2] * (0.0 - v_world[2])
-    out[3] = kp[3] * (0.0 - (-rot[1, 2])) + kd[3] * (0.0 - omega_world[0])
-    out[4] = kp[4] * (0.0 - rot[0, 2]) + kd[4] * (0.0 - omega_world[1])
-    out[5] = kd[5] * (wz_cmd - omega_world[2])
+    vdx = cy * vx_cmd - sy * vy_cmd
+    vdy = sy * vx_cmd + cy * vy_cmd
+    out[0] = kd[0] * (vdx - twist[0])
+    out[1] = kd[1] * (vdy - twist[1])
+    out[2] = kp[2] * (settings[P_HEIGHT] - height) + kd[2] * (0.0 - twist[2])
+    out[3] = kp[3] * (0.0 - (-rot[1, 2])) + kd[3] * (0.0 - twist[3])
+    out[4] = kp[4] * (0.0 - rot[0, 2]) + kd[4] * (0.0 - twist[4])
+    out[5] = kd[5] * (settings[P_WZ] - twist[5])
     for i in range(6):
-        if out[i] > max_acc[i]:
-            out[i] = max_acc[i]
-        elif out[i] < -max_acc[i]:
-            out[i] = -max_acc[i]
+        limit = settings[P_MAX + i]
+        if out[i] > limit:
+            out[i] = limit
+        elif out[i] < -limit:
+            out[i] = -limit
 
 
 @njit(cache=True)
@@ -147,18 +160,16 @@ class TrotController:
                                 gains.fz_min_ratio * weight_n, gains.fz_max_ratio * weight_n,
                                 weight_n,
                                 config.torque_limit if gains.torque_in_qp else math.inf)
-        self.kp = np.array(gains.kp, dtype=float)
-        self.kd = np.array(gains.kd, dtype=float)
-        self.max_acc = np.array(gains.max_accel, dtype=float)
-        self.inv_mass = 1.0 / NOMINAL_MASS_KG
-        self.inv_inertia_body = np.linalg.inv(NOMINAL_INERTIA_BODY)
-        self.height_cmd = float(config.height)
-        self.v_cmd_h = np.array([config.command.vx, config.command.vy])
-        self.wz_cmd = float(config.command.wz)
-        target_z = -(self.height_cmd - FOOT_RADIUS_M) - 0.01  # 1 cm into the ground
+        cmd = config.command
+        self.pd_settings = np.zeros(N_PD_SETTINGS)
+        self.pd_settings[:P_KP] = (config.height, cmd.vx, cmd.vy, cmd.wz)
+        self.pd_settings[P_KP:P_KD] = gains.kp
+        self.pd_settings[P_KD:P_MAX] = gains.kd
+        self.pd_settings[P_MAX:] = gains.max_accel
+        target_z = -(config.height - FOOT_RADIUS_M) - 0.01  # 1 cm into the ground
         self.swing_settings = swing_settings(
             self.gait.stance_duration_s, gait.raibert_gain, target_z, gait.swing_height,
-            self.v_cmd_h, self.wz_cmd, np.full(3, gait.swing_kp),
+            (cmd.vx, cmd.vy), cmd.wz, np.full(3, gait.swing_kp),
             np.array([gait.swing_kd * 0.5, gait.swing_kd, gait.swing_kd]))
         # work arrays
         self.a_bar = np.zeros((6, 6))
@@ -207,8 +218,7 @@ class TrotController:
 
     def _nominal(self, state: BaseState) -> None:
         """Nominal single-rigid-body terms ``a_bar``, ``b_bar`` at the trunk's orientation."""
-        nominal_model(state.rot, self.inv_mass, self.inv_inertia_body, GRAVITY, self.a_bar,
-                      self.b_bar)
+        nominal_model(state.rot, self.a_bar, self.b_bar)
 
     def _legs(self, state: BaseState, contact: np.ndarray, forces: np.ndarray) -> None:
         """Swing-leg PD to the Raibert targets, stance torques ``J' R' (-f)``, wrench G f."""
@@ -229,8 +239,7 @@ class TrotController:
         if residual is not None:
             self._learn(state, sample_ok)
             self.a, self.b = residual.correct(self.a_bar, self.b_bar)
-        desired_accel(state.rot, state.height_m, state.v_world, state.omega_world, state.yaw,
-                      self.height_cmd, self.v_cmd_h, self.wz_cmd, self.kp, self.kd, self.max_acc,
+        desired_accel(state.rot, state.height_m, state.twist_world, state.yaw, self.pd_settings,
                       self.pdd_des)
         result = self.qp.solve(self.a, self.b, state.foot_world, contact, self.pdd_des,
                                state.jac, state.rot)
