@@ -66,8 +66,9 @@ def payload_mass_at(config: QuadrupedConfig, t_s: float) -> float:
 
 
 class QuadrupedRobot(SampleAccounting):
+    """The A1 plant with its payload, sensing and trot controller (``nominal`` or ``residual``)."""
+
     control_period_s = CONTROL_PERIOD_S
-    camera_body = "trunk"
 
     def __init__(self, config: QuadrupedConfig, controller: str, seed: int):
         if controller not in CONTROLLERS:
@@ -167,9 +168,9 @@ class QuadrupedRobot(SampleAccounting):
         """Median [us] per phase of the profiled control steps, or None if not profiled.
 
         Phases: estimation (sensor guard and estimator), gait, nominal_model, learner
-        (acceleration, label, update, corrected model and gain check), qp_build, qp_solve,
-        legs (swing PD and stance torques), other (desired accelerations, bookkeeping) and
-        control (the whole step).
+        (finite-difference acceleration, label, update, corrected model and gain check, held
+        sample), qp_build, qp_solve, legs (swing PD, stance torques, the wrench G f), other
+        (desired accelerations, actuator limit, bookkeeping) and control (the whole step).
         """
         return None if self.profiler is None else self.profiler.medians_us()
 
