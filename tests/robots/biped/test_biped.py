@@ -164,6 +164,36 @@ def test_nominal_terms_predict_the_simulated_plant():
     assert np.median(errs) < 0.05 * np.median(scale) + 0.5
 
 
+@pytest.mark.parametrize("cutoff_hz", [0.0, 50.0])
+def test_outputs_ydd_is_the_finite_difference_accel_of_dy(cutoff_hz):
+    """The outputs' fused ydd equals FiniteDifferenceAccel fed dy (NaN on held readings, a
+    fresh estimator after each restart) bit for bit."""
+    from resadapt.learning import FiniteDifferenceAccel
+    from resadapt.robots.biped.gait import VirtualConstraints
+
+    g = load_gait()
+    dt = C.CONTROL_PERIOD_S
+    out = VirtualConstraints(g, dt=dt, accel_cutoff_hz=cutoff_hz)
+    new_reference = lambda: FiniteDifferenceAccel(4, dt, cutoff_hz=cutoff_hz or None)  # noqa: E731
+    reference = new_reference()
+    rng = np.random.default_rng(4)
+    ready = 0
+    for i in range(400):
+        q = g.q0 + 0.01 * rng.normal(size=7)
+        qd = g.qd0 + rng.normal(size=7)
+        fresh = bool(rng.random() > 0.1)
+        if i % 97 == 50:
+            out.restart_difference()
+            reference = new_reference()
+        out.update(q, qd, C.RIGHT, fresh)
+        want = reference.update(out.dy if fresh else np.full(4, np.nan))
+        assert out.ydd_ready == (want is not None), i
+        if want is not None:
+            np.testing.assert_array_equal(out.ydd, want)
+            ready += 1
+    assert ready > 250
+
+
 # -- CLF-QP -------------------------------------------------------------------------------------
 def test_resclf_lie_derivatives_and_lqr_rate():
     clf = RESCLF.design(4, eps=0.1)

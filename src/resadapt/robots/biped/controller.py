@@ -38,11 +38,12 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from resadapt.control.clf import RESCLF
 from resadapt.errors import UnknownChoiceError
-from resadapt.learning import FiniteDifferenceAccel, make_learner
+from resadapt.learning import make_learner
 from resadapt.learning.step import ResidualStep
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.clf_qp import ClfQp
@@ -59,6 +60,23 @@ from resadapt.robots.spec import CONTROLLERS
 SWAP_LEGS = (2, 3, 0, 1)
 
 
+@numba.njit(cache=True)
+def take_input(x, stance, u, u_prev, torque):
+    """The first four entries of ``x`` become this step's input ``u`` and the QP's last input
+    ``u_prev`` (stance order), and ``torque`` (motor order); returns the slack ``x[4]`` (NaN
+    when ``x`` has only the four inputs)."""
+    for k in range(4):
+        u[k] = x[k]
+        u_prev[k] = x[k]
+    if stance == 0:
+        for k in range(4):
+            torque[k] = x[k]
+    else:  # stance order [left hip, left knee, right hip, right knee]
+        for k in range(4):
+            torque[k] = x[(k + 2) % 4]
+    return x[4] if x.shape[0] > 4 else math.nan
+
+
 def lowpass_alpha(cutoff_hz: float, dt: float = C.CONTROL_PERIOD_S) -> float:
     """First-order low-pass gain per period ``dt`` [s] for ``cutoff_hz`` (0: no filter)."""
     if cutoff_hz <= 0.0:
@@ -69,18 +87,18 @@ def lowpass_alpha(cutoff_hz: float, dt: float = C.CONTROL_PERIOD_S) -> float:
 class BipedController:
     """Torques [N m] from joint readings, with the online residual when given one (see module).
 
-    Parts: ``outputs``, ``nominal``, ``residual`` (None: the nominal controller), ``windows``
-    (None: no window restore), ``accel`` (the finite difference that measures ydd), ``qp``,
-    ``speed``. ``stance`` is the stance leg (``constants.RIGHT`` / ``LEFT``).
+    Parts: ``outputs`` (which also measure ydd), ``nominal``, ``residual`` (None: the nominal
+    controller), ``windows`` (None: no window restore), ``qp``, ``speed``. ``stance`` is the
+    stance leg (``constants.RIGHT`` / ``LEFT``).
     """
 
     def __init__(self, config: BipedConfig, gait: Gait, residual: ResidualStep | None = None,
-                 windows: WindowRestore | None = None,
-                 accel: FiniteDifferenceAccel | None = None):
+                 windows: WindowRestore | None = None):
         self.config = config
         sc = config.speed
         self.speed = OverspeedLimiter(gait, sc.gain, sc.max_mps, sc.max_offset_rad)
-        self.outputs = VirtualConstraints(gait, self.speed.alpha)
+        self.outputs = VirtualConstraints(gait, self.speed.alpha, C.CONTROL_PERIOD_S,
+                                          config.accel_cutoff_hz)
         self.nominal = NominalDynamics(build_model(PlantParameters(), contact=False))
         cc = config.clf
         clf = RESCLF.design(4, cc.eps, rate_scale=cc.rate_scale)
@@ -88,9 +106,6 @@ class BipedController:
                         cc.accel_weight, cc.smooth_weight, cc.accel_target)
         self.residual = residual
         self.windows = windows
-        if residual is not None and accel is None:
-            accel = FiniteDifferenceAccel(4, C.CONTROL_PERIOD_S)
-        self.accel = accel
         self.stance = C.RIGHT
         self.u = np.zeros(4)  # this step's input, stance order [N m]
         self.torque = np.zeros(4)  # the same in motor order [N m]
@@ -98,7 +113,6 @@ class BipedController:
         self.found = True  # the QP found a solution this step
         self.qp_failures = 0
         self.hold_off = 0  # control steps still not learned from after the last impact
-        self._nan4 = np.full(4, np.nan)
 
     # -- counters --------------------------------------------------------------------------
     @property
@@ -122,7 +136,7 @@ class BipedController:
         residual = self.residual
         if residual is not None:
             self.hold_off = self.config.impact_skip_steps
-            self.accel.reset()  # no difference across the impact
+            self.outputs.restart_difference()  # no difference across the impact
             residual.permute_held_input(SWAP_LEGS)
             residual.restart_filter()
             if self.windows is not None:
@@ -130,18 +144,20 @@ class BipedController:
 
     # -- the control step ------------------------------------------------------------------
     def learn(self, fresh: bool) -> None:
-        """Label the last period's sample with ydd from the difference of dy and learn it.
+        """Label the last period's sample with the outputs' ydd (the difference of dy across
+        it) and learn it.
 
         ``fresh`` False: this step's reading is held; its dy is not differenced, and the
         samples whose difference spans it (this one and the next) are skipped (the residual
         counts them, unless the impact hold-off leaves them out anyway).
         """
-        ydd = self.accel.update(self.outputs.dy if fresh else self._nan4)
         usable = self.hold_off == 0
         if not usable:
             self.hold_off -= 1
+        out = self.outputs
         residual = self.residual
-        if residual.learn(ydd, fresh, usable) and self.windows is not None:
+        if (residual.learn(out.ydd if out.ydd_ready else None, fresh, usable)
+                and self.windows is not None):
             self.windows.collect(self.stance, residual.covariate, residual.label)
 
     def update(self, q: np.ndarray, qd: np.ndarray, fresh: bool = True) -> np.ndarray:
@@ -151,7 +167,7 @@ class BipedController:
         """
         out = self.outputs
         stance = self.stance
-        out.update(q, qd, stance)
+        out.update(q, qd, stance, fresh)
         residual = self.residual
         if residual is not None:
             self.learn(fresh)
@@ -161,28 +177,18 @@ class BipedController:
         else:
             a, b = residual.correct(a_bar, b_bar)
         qp = self.qp
-        u = self.u
         result = qp.solve(out.eta, a, b)
         if result.found:
-            x = result.x
-            u[:] = x[:4]
-            self.slack = float(x[4])
+            self.slack = take_input(result.x, stance, self.u, qp.u_prev, self.torque)
             self.found = True
         else:
             self.qp_failures += 1
-            u[:] = qp.fallback(out.eta, a, b)
-            self.slack = math.nan
+            self.slack = take_input(qp.fallback(out.eta, a, b), stance, self.u, qp.u_prev,
+                                    self.torque)
             self.found = False
-        qp.u_prev[:] = u
         if residual is not None:
-            residual.hold(u)
-        torque = self.torque
-        if stance == C.RIGHT:
-            torque[:] = u
-        else:
-            torque[:2] = u[2:]
-            torque[2:] = u[:2]
-        return torque
+            residual.hold(self.u)
+        return self.torque
 
 
 def build(config: BipedConfig, name: str, gait: Gait | None = None) -> BipedController:
@@ -203,6 +209,4 @@ def build(config: BipedConfig, name: str, gait: Gait | None = None) -> BipedCont
     windows = None
     if config.impact_window == "restore" and lc.method == "window":
         windows = WindowRestore(lambda: make_learner(lc, 4, 4), lc.window)
-    cutoff = config.accel_cutoff_hz
-    accel = FiniteDifferenceAccel(4, C.CONTROL_PERIOD_S, cutoff_hz=cutoff if cutoff > 0 else None)
-    return BipedController(config, gait, residual, windows, accel)
+    return BipedController(config, gait, residual, windows)

@@ -11,8 +11,8 @@ centre)::
     qdd       = A_q u + b_q
     ydd       = J_y qdd + Jdot_y qd = a_bar u + b_bar
 
-One ``mj_forward`` (about 3 us: it also factors M) and one ``mj_solveM`` with seven right-hand
-sides, then small compiled linear algebra.
+One ``mj_forward`` (about 3 us: it also factors M, and gives -M^-1 h) and one ``mj_solveM``
+with six right-hand sides, between two small compiled kernels.
 
 :func:`rigid_impact` is the HZD literature's impact model (rigid, plastic, instantaneous; the
 old stance foot lifts off), used to verify the gait and the model (tests); the simulated plant
@@ -59,27 +59,48 @@ def stance_foot_kernel(q, qd, stance, l_femur, l_toe, radius, jac_c, jdot_qd):
 
 
 @numba.njit(cache=True)
-def constrained_kernel(minv_rhs, jac_c, jc_dqd, jac_y, jy_dqd, stance, a_out, b_out, work):
-    """a_bar (4x4), b_bar (4) from rows of M^-1 [B' (4 rows, stance order); h; J_c (2 rows)].
+def prepare_kernel(q, qd, stance, geometry, qpos, qvel, rhs, jc_dqd):
+    """Write (q, qd) into the model's ``qpos``, ``qvel`` and the right-hand sides ``rhs``
+    (6 x 7) of the solve: B' (4 rows, stance order, ``gear`` at the stance-relative dofs) and
+    J_c (2 rows, with ``jc_dqd`` = Jdot_c qd). ``geometry`` = (l_femur, l_toe, radius, gear)."""
+    for i in range(7):
+        qpos[i] = q[i]
+        qvel[i] = qd[i]
+    for k in range(4):
+        for j in range(7):
+            rhs[k, j] = 0.0
+    first = 3 if stance == 0 else 5  # stance hip; the swing hip is the other pair
+    other = 5 if stance == 0 else 3
+    gear = geometry[3]
+    rhs[0, first] = gear
+    rhs[1, first + 1] = gear
+    rhs[2, other] = gear
+    rhs[3, other + 1] = gear
+    stance_foot_kernel(q, qd, stance, geometry[0], geometry[1], geometry[2], rhs[4:6], jc_dqd)
 
-    ``work`` is a 7 x 5 scratch array (A_q | b_q).
-    """
+
+@numba.njit(cache=True)
+def constrained_kernel(minv_rhs, qacc_free, jac_c, jc_dqd, jac_y, jy_dqd, a_out, b_out):
+    """a_bar (4x4), b_bar (4) from the rows of M^-1 [B' (4 rows, stance order); J_c (2 rows)]
+    (``minv_rhs``, 6 x 7) and ``qacc_free`` = -M^-1 h, the acceleration at zero input without
+    the stance constraint."""
+    work = np.empty((7, 5))  # [A_q | b_q]: qdd = A_q u + b_q
     # Lambda^-1 = J_c M^-1 J_c'  (2x2)
     l00 = 0.0
     l01 = 0.0
     l10 = 0.0
     l11 = 0.0
     for j in range(7):
-        l00 += jac_c[0, j] * minv_rhs[5, j]
-        l01 += jac_c[0, j] * minv_rhs[6, j]
-        l10 += jac_c[1, j] * minv_rhs[5, j]
-        l11 += jac_c[1, j] * minv_rhs[6, j]
+        l00 += jac_c[0, j] * minv_rhs[4, j]
+        l01 += jac_c[0, j] * minv_rhs[5, j]
+        l10 += jac_c[1, j] * minv_rhs[4, j]
+        l11 += jac_c[1, j] * minv_rhs[5, j]
     det = l00 * l11 - l01 * l10
     i00 = l11 / det
     i01 = -l01 / det
     i10 = -l10 / det
     i11 = l00 / det
-    # columns 0..3: M^-1 B e_k ; column 4: -M^-1 h ; constraint rhs r = -(Jdot qd + J_c col)
+    # columns 0..3: M^-1 B e_k; column 4: -M^-1 h; constraint rhs r = -(Jdot qd + J_c col)
     for k in range(5):
         r0 = 0.0
         r1 = 0.0
@@ -87,18 +108,20 @@ def constrained_kernel(minv_rhs, jac_c, jc_dqd, jac_y, jy_dqd, stance, a_out, b_
             for j in range(7):
                 r0 -= jac_c[0, j] * minv_rhs[k, j]
                 r1 -= jac_c[1, j] * minv_rhs[k, j]
+            for j in range(7):
+                work[j, k] = minv_rhs[k, j]
         else:
             r0 = -jc_dqd[0]
             r1 = -jc_dqd[1]
             for j in range(7):
-                r0 += jac_c[0, j] * minv_rhs[4, j]
-                r1 += jac_c[1, j] * minv_rhs[4, j]
+                r0 -= jac_c[0, j] * qacc_free[j]
+                r1 -= jac_c[1, j] * qacc_free[j]
+            for j in range(7):
+                work[j, k] = qacc_free[j]
         lam0 = i00 * r0 + i01 * r1
         lam1 = i10 * r0 + i11 * r1
-        sign = 1.0 if k < 4 else -1.0
-        src = k if k < 4 else 4
         for j in range(7):
-            work[j, k] = sign * minv_rhs[src, j] + minv_rhs[5, j] * lam0 + minv_rhs[6, j] * lam1
+            work[j, k] = work[j, k] + minv_rhs[4, j] * lam0 + minv_rhs[5, j] * lam1
     for i in range(4):
         for k in range(4):
             acc = 0.0
@@ -151,7 +174,12 @@ def stance_dofs(stance: int) -> tuple[int, int, int, int]:
 
 
 class NominalDynamics:
-    """The controller's RABBIT model: stance-pinned output dynamics at a measured state."""
+    """The controller's RABBIT model: stance-pinned output dynamics at a measured state.
+
+    One ``mj_forward`` of the contact-free nominal model factors M and gives, with no control
+    and no passive force in that model, ``qacc_smooth = -M^-1 h`` (bit for bit the solve of
+    h); one ``mj_solveM`` gives M^-1 [B'; J_c'].
+    """
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
@@ -160,32 +188,25 @@ class NominalDynamics:
         self.radius = C.FOOT_RADIUS_M
         self.l_toe = C.TIBIA_LENGTH_M - C.FOOT_RADIUS_M
         self.gear = float(model.actuator_gear[0, 0])
-        self._rhs = np.zeros((7, 7))
-        self._minv_rhs = np.zeros((7, 7))
-        self.jac_c = np.zeros((2, 7))
+        self._geometry = np.array([self.l_femur, self.l_toe, self.radius, self.gear])
+        self._rhs = np.zeros((6, 7))  # [B'; J_c]
+        self._minv_rhs = np.zeros((6, 7))
+        self.jac_c = self._rhs[4:6]  # the stance foot's rolling-contact Jacobian (2 x 7)
         self.jc_dqd = np.zeros(2)
         self.a = np.zeros((4, 4))
         self.b = np.zeros(4)
-        self._work = np.zeros((7, 5))
+        d = self.data
+        self._qpos, self._qvel, self._qacc_free = d.qpos, d.qvel, d.qacc_smooth
 
     def terms(self, q, qd, stance: int, jac_y, jy_dqd) -> tuple[np.ndarray, np.ndarray]:
         """(a_bar, b_bar) with ydd = a_bar u + b_bar, u in stance order [N m] -> [rad/s^2].
 
         The returned arrays are reused by the next call; copy them to keep them.
         """
-        d = self.data
-        d.qpos[:] = q
-        d.qvel[:] = qd
-        mujoco.mj_forward(self.model, d)
-        stance_foot_kernel(q, qd, stance, self.l_femur, self.l_toe, self.radius,
-                           self.jac_c, self.jc_dqd)
-        rhs = self._rhs
-        rhs[:4] = 0.0
-        for k, dof in enumerate(stance_dofs(stance)):
-            rhs[k, dof] = self.gear
-        rhs[4] = d.qfrc_bias
-        rhs[5:] = self.jac_c
-        mujoco.mj_solveM(self.model, d, self._minv_rhs, rhs)
-        constrained_kernel(self._minv_rhs, self.jac_c, self.jc_dqd, jac_y, jy_dqd, stance,
-                           self.a, self.b, self._work)
+        prepare_kernel(q, qd, stance, self._geometry, self._qpos, self._qvel, self._rhs,
+                       self.jc_dqd)
+        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_solveM(self.model, self.data, self._minv_rhs, self._rhs)
+        constrained_kernel(self._minv_rhs, self._qacc_free, self.jac_c, self.jc_dqd, jac_y,
+                           jy_dqd, self.a, self.b)
         return self.a, self.b

@@ -124,15 +124,78 @@ def output_kernel(q, qd, stance, alpha, theta_start, theta_end, y, dy, jac_y, jd
     return s, sdot
 
 
+# layout of the finite-difference state (VirtualConstraints.accel_state)
+_A_LAST, _A_EST, _A_HAVE_LAST, _A_HAVE_EST, _A_GAP, _A_SIZE = 0, 4, 8, 9, 10, 11
+
+
+@numba.njit(cache=True)
+def difference_kernel(v, fresh, dt, tau, state):
+    """One step of :class:`resadapt.learning.FiniteDifferenceAccel` on a flat ``state``.
+
+    ``v`` (4) is this step's velocity; a held (``fresh`` False) or non-finite one is skipped
+    and the next valid one is differenced over the longer interval. The estimate
+    ``(v - v_last) / h``, through the first-order low-pass of time constant ``tau`` [s]
+    (``tau < 0``: none), lands in ``state[4:8]``; returns True when a new estimate exists.
+    """
+    ok = fresh
+    if ok:
+        for i in range(4):
+            if not math.isfinite(v[i]):
+                ok = False
+    if not ok:
+        state[_A_GAP] += 1.0
+        return False
+    if state[_A_HAVE_LAST] == 0.0:
+        for i in range(4):
+            state[_A_LAST + i] = v[i]
+        state[_A_HAVE_LAST] = 1.0
+        state[_A_GAP] = 0.0
+        return False
+    h = dt * (state[_A_GAP] + 1.0)
+    smooth = tau >= 0.0 and state[_A_HAVE_EST] != 0.0
+    for i in range(4):
+        raw = (v[i] - state[_A_LAST + i]) / h
+        state[_A_LAST + i] = v[i]
+        if smooth:
+            est = state[_A_EST + i]
+            state[_A_EST + i] = est + (h / (h + tau)) * (raw - est)
+        else:
+            state[_A_EST + i] = raw
+    state[_A_HAVE_EST] = 1.0
+    state[_A_GAP] = 0.0
+    return True
+
+
+@numba.njit(cache=True)
+def outputs_kernel(q, qd, stance, fresh, alpha, params, eta, jac_y, jdot_qd, accel_state):
+    """:func:`output_kernel` into ``eta = [y; dy]``, then :func:`difference_kernel` on dy.
+
+    ``params`` = (theta_start, theta_end, dt, tau). Returns (s, True if a new ydd estimate).
+    """
+    work = np.empty((3, 4))
+    s, _ = output_kernel(q, qd, stance, alpha, params[0], params[1], eta[:4], eta[4:], jac_y,
+                         jdot_qd, work)
+    ready = difference_kernel(eta[4:], fresh, params[2], params[3], accel_state)
+    return s, ready
+
+
 class VirtualConstraints:
-    """The controller's outputs part: y, dy, J_y, Jdot_y qd and the phase s at a measured state.
+    """The controller's outputs part: y, dy, J_y, Jdot_y qd, the phase s, and the measured
+    output acceleration ydd, at a measured state.
 
     ``alpha`` is the Bezier coefficient array in force (4 x (M+1)); the overspeed limiter
     edits it in place at touchdowns, so it is held by reference. ``y`` and ``dy`` [rad, rad/s]
     are views of ``eta = [y; dy]``, the CLF's state, so no copy joins them each step.
+
+    ``ydd`` [rad/s^2] is the finite difference of dy over the last period, through a
+    first-order low-pass with cut-off ``accel_cutoff_hz`` (0: none), exactly as
+    :class:`resadapt.learning.FiniteDifferenceAccel` computes it, fused into the outputs'
+    compiled call; ``ydd_ready`` says whether this step gave one (not on a held reading, nor
+    on the first reading after :meth:`restart_difference`).
     """
 
-    def __init__(self, gait: Gait, alpha: np.ndarray | None = None):
+    def __init__(self, gait: Gait, alpha: np.ndarray | None = None,
+                 dt: float = C.CONTROL_PERIOD_S, accel_cutoff_hz: float = 0.0):
         self.gait = gait
         self.alpha = gait.alpha if alpha is None else alpha
         self.eta = np.zeros(8)
@@ -141,10 +204,20 @@ class VirtualConstraints:
         self.jac_y = np.zeros((4, 7))
         self.jy_dqd = np.zeros(4)
         self.s = 0.0  # phase of the last update (0 before the first)
-        self._work = np.zeros((3, 4))
+        tau = 1.0 / (2.0 * math.pi * accel_cutoff_hz) if accel_cutoff_hz > 0.0 else -1.0
+        self._params = np.array([gait.theta_start, gait.theta_end, dt, tau])
+        self.accel_state = np.zeros(_A_SIZE)
+        self.ydd = self.accel_state[_A_EST:_A_EST + 4]
+        self.ydd_ready = False
 
-    def update(self, q: np.ndarray, qd: np.ndarray, stance: int) -> None:
-        """Evaluate the outputs at (q, qd) with ``stance`` the stance leg."""
-        g = self.gait
-        self.s = output_kernel(q, qd, stance, self.alpha, g.theta_start, g.theta_end, self.y,
-                               self.dy, self.jac_y, self.jy_dqd, self._work)[0]
+    def update(self, q: np.ndarray, qd: np.ndarray, stance: int, fresh: bool = True) -> None:
+        """Evaluate the outputs at (q, qd) with ``stance`` the stance leg; ``fresh`` False: a
+        held reading, not differenced."""
+        self.s, self.ydd_ready = outputs_kernel(q, qd, stance, fresh, self.alpha, self._params,
+                                                self.eta, self.jac_y, self.jy_dqd,
+                                                self.accel_state)
+
+    def restart_difference(self) -> None:
+        """Difference no velocity from before now (e.g. across an impact)."""
+        self.accel_state[:] = 0.0
+        self.ydd_ready = False

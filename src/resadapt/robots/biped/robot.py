@@ -60,6 +60,9 @@ class BipedRobot(SampleAccounting):
         )
         self.model = build_model(plant)
         self.data = mujoco.MjData(self.model)
+        # the plant's arrays the loop reads and writes (views stay valid for the data's life)
+        self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+        self._impact_min_phase = float(config.impact_min_phase)
         self._substeps = max(1, round(C.CONTROL_PERIOD_S / C.PHYSICS_TIMESTEP_S))
         self._zero3 = np.zeros(3)
         self.pusher = None  # an external shove on the torso (``push.*``), unknown to the model
@@ -151,11 +154,10 @@ class BipedRobot(SampleAccounting):
 
     # -- loop ----------------------------------------------------------------------------------
     def _swing_foot_touching(self) -> bool:
-        d = self.data
         foot = self._foot_geom[1 - self.controller.stance]
-        for i in range(d.ncon):
-            g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
-            if (g1 == foot and g2 == self._floor) or (g2 == foot and g1 == self._floor):
+        floor = self._floor
+        for g1, g2 in self.data.contact.geom.tolist():
+            if (g1 == foot and g2 == floor) or (g2 == foot and g1 == floor):
                 return True
         return False
 
@@ -167,20 +169,21 @@ class BipedRobot(SampleAccounting):
         self.controller.touchdown(t, float(q[C.IX]))
 
     def control(self) -> None:
-        d = self.data
-        if self.sensors is None:
+        sensors = self.sensors
+        if sensors is None:
             fresh = True
-            q, qd = d.qpos, d.qvel
+            q, qd = self._qpos, self._qvel
         else:
-            fresh = self.sensors.read(d)
-            snap = self.sensors.snapshot
+            fresh = sensors.read(self.data)
+            snap = sensors.snapshot
             q, qd = snap.qpos, snap.qvel
+        controller = self.controller
         # a touchdown: the swing foot on the ground late enough in the step (not on a held step)
-        if (fresh and self.controller.outputs.s >= self.config.impact_min_phase
-                and d.time - self._last_impact_s >= MIN_STEP_TIME_S
+        if (fresh and controller.outputs.s >= self._impact_min_phase
+                and self.data.time - self._last_impact_s >= MIN_STEP_TIME_S
                 and self._swing_foot_touching()):
             self._touchdown(q)
-        d.ctrl[:] = self.controller.update(q, qd, fresh)
+        self._ctrl[:] = controller.update(q, qd, fresh)
 
     def record(self) -> dict[str, np.ndarray | float]:
         d = self.data
@@ -228,11 +231,10 @@ class BipedRobot(SampleAccounting):
         self._check_ground_contacts()
 
     def _check_ground_contacts(self) -> None:
-        d = self.data
         feet = self._foot_geom
-        for i in range(d.ncon):
-            g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
-            other = g2 if g1 == self._floor else g1
+        floor = self._floor
+        for g1, g2 in self.data.contact.geom.tolist():
+            other = g2 if g1 == floor else g1
             if other not in feet:
                 self._fall = f"{self.model.geom(int(other)).name} touched the ground"
                 return
