@@ -97,6 +97,11 @@ def _build_parser() -> argparse.ArgumentParser:
                    help=f"[s]; default: {DEMO_DURATION_S:g} ({DEMO_ROBOT}), the scenario's or "
                         "robot's default otherwise")
     d.add_argument("--no-video", action="store_true", help="skip the videos")
+
+    from resadapt.experiments.diagnose import add_arguments as diagnose_arguments
+
+    diagnose_arguments(command("diagnose", "one run with the residual step's internals "
+                                           "recorded every control step"))
     return p
 
 
@@ -190,6 +195,12 @@ def _cmd_demo(args) -> int:
     return demo_command(args)
 
 
+def _cmd_diagnose(args) -> int:
+    from resadapt.experiments.diagnose import diagnose_command
+
+    return diagnose_command(args)
+
+
 COMMANDS = {
     "run": _cmd_run,
     "scenarios": _cmd_scenarios,
@@ -197,6 +208,7 @@ COMMANDS = {
     "report": _cmd_report,
     "bench": _cmd_bench,
     "demo": _cmd_demo,
+    "diagnose": _cmd_diagnose,
 }
 
 
