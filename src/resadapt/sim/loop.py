@@ -27,6 +27,9 @@ class Robot(Protocol):
     Counters: ``qp_failures`` (QPs that fell back), ``rejected_samples`` (learning samples not
     learned from), ``sensor_faults`` (steps run on a held reading). ``model`` / ``data`` are
     the MuJoCo plant (videos render them), ``config`` the resolved config it was built from.
+    ``residual`` is the controller's online residual, a
+    :class:`resadapt.learning.step.ResidualStep` (``resadapt diagnose`` records it), or None
+    for a controller without one (the nominal controller).
     ``timing_breakdown_us()`` is the median time [us] per phase of the control step when the
     robot was built with ``profile=true``, else None.
     """
@@ -38,6 +41,7 @@ class Robot(Protocol):
     model: Any  # mujoco.MjModel
     data: Any  # mujoco.MjData
     config: Any
+    residual: Any  # resadapt.learning.step.ResidualStep | None (sim/ imports nothing of ours)
 
     def control(self) -> None: ...
 
