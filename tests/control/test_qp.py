@@ -136,3 +136,53 @@ def test_every_robot_qp_returns_the_common_result(make):
     np.testing.assert_array_equal(solve_qp(kept.problem).x, kept.x)
     np.testing.assert_allclose(solve_qp(kept.problem, "quadprog").x, kept.x, atol=1e-5)
     assert qp.solve(*args) is result  # one result object, rewritten each step
+
+
+def test_in_place_qp_survives_pickling():
+    import pickle
+
+    in_place = _in_place(_box_qp())
+    expected = in_place.solve().x.copy()
+    clone = pickle.loads(pickle.dumps(in_place))
+    assert clone.problem.lb.base is clone.blower  # views again, not copies
+    clone.g[0] = 1.0  # unchanged value, written through the clone's own arrays
+    np.testing.assert_array_equal(clone.solve().x, expected)
+    assert clone.result.problem is clone.problem
+
+
+def test_a_replaced_daqp_solve_is_called(monkeypatch):
+    """Fault injection replaces ``daqp.solve``; the in-place path then goes through it."""
+    import daqp
+
+    calls = []
+    real = daqp.solve
+
+    def spy(*args):
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(daqp, "solve", spy)
+    in_place = _in_place(_box_qp())
+    assert in_place.solve().found and calls == [1]
+
+
+def test_direct_call_matches_the_wrapper_bit_for_bit():
+    """On this installation's daqp the C solver is called directly (checked against
+    ``daqp.solve`` at first use); it gives the wrapper's answer exactly."""
+    import daqp
+
+    from resadapt.control.qp import daqp_direct_available
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        root = rng.normal(size=(6, 6))
+        qp = QuadraticProgram(H=root @ root.T + np.eye(6), g=rng.normal(size=6),
+                              A=rng.normal(size=(4, 6)), lower=np.full(4, -np.inf),
+                              upper=rng.uniform(-0.2, 0.2, 4), lb=-np.ones(6), ub=np.ones(6))
+        in_place = _in_place(qp)
+        result = in_place.solve()
+        x, _, flag, _ = daqp.solve(*daqp_arrays(qp))
+        assert result.found == (flag in (1, 2))
+        if result.found:
+            np.testing.assert_array_equal(result.x, x)
+            assert (result.x is in_place._x) == daqp_direct_available()

@@ -11,8 +11,9 @@ controller built them. Two ways in:
 
 - :func:`solve_qp` solves any :class:`QuadraticProgram` (a fresh result each call);
 - :class:`InPlaceQP` holds a fixed-size QP in DAQP's own stacked form: a controller refills its
-  arrays every step and :meth:`InPlaceQP.solve` hands them to DAQP as they are, with no
-  conversion and no allocation of ours, returning the same result object every time.
+  arrays every step and :meth:`InPlaceQP.solve` hands them to DAQP's C solver as they are
+  (``daqp_quadprog`` through ctypes, on structs that point at the arrays: no conversion and no
+  allocation per call), returning the same result object every time.
 
 Solved with DAQP (dual active set, the fastest for our 4-20 variable problems; see
 ``resadapt bench``) or quadprog. A failed or infeasible solve returns ``found=False``;
@@ -21,6 +22,7 @@ it never raises inside a control loop. :func:`daqp_found` is the one test of a D
 
 from __future__ import annotations
 
+import ctypes
 import math
 import threading
 import time
@@ -139,6 +141,117 @@ def _refused(exitflag: int) -> str:
     return _daqp_status(exitflag)
 
 
+# ------------------------------------------------------------------ DAQP's C solver, directly
+
+_DAQP_SOLVE = daqp.solve  # the wrapper as imported; a replaced one (tests inject faults) is used
+
+
+class _Problem(ctypes.Structure):
+    """DAQP's ``DAQPProblem`` (types.h), followed by spare zeros."""
+
+    _fields_ = [("n", ctypes.c_int), ("m", ctypes.c_int), ("ms", ctypes.c_int),
+                ("H", ctypes.c_void_p), ("f", ctypes.c_void_p), ("A", ctypes.c_void_p),
+                ("bupper", ctypes.c_void_p), ("blower", ctypes.c_void_p),
+                ("sense", ctypes.c_void_p), ("break_points", ctypes.c_void_p),
+                ("nh", ctypes.c_int), ("problem_type", ctypes.c_int),
+                ("_spare", ctypes.c_char * 256)]
+
+
+class _Result(ctypes.Structure):
+    """DAQP's ``DAQPResult`` (api.h), followed by spare bytes."""
+
+    _fields_ = [("x", ctypes.c_void_p), ("lam", ctypes.c_void_p), ("fval", ctypes.c_double),
+                ("soft_slack", ctypes.c_double), ("exitflag", ctypes.c_int),
+                ("iter", ctypes.c_int), ("nodes", ctypes.c_int),
+                ("solve_time", ctypes.c_double), ("setup_time", ctypes.c_double),
+                ("_spare", ctypes.c_char * 256)]
+
+
+_C_API: list = []  # [(daqp_quadprog, default settings buffer) or None], decided once
+
+
+def _c_api():
+    """DAQP's ``daqp_quadprog`` and its default settings, if this build of daqp passes
+    :func:`_same_as_wrapper`; else None (then ``daqp.solve`` is used)."""
+    if not _C_API:
+        api = None
+        try:
+            lib = ctypes.CDLL(daqp.__file__)
+            quadprog, defaults = lib.daqp_quadprog, lib.daqp_default_settings
+            quadprog.argtypes = (ctypes.c_void_p,) * 3
+            quadprog.restype = None
+            defaults.argtypes = (ctypes.c_void_p,)
+            defaults.restype = None
+            settings = ctypes.create_string_buffer(4096)  # far above DAQPSettings' size
+            defaults(settings)
+            api = (quadprog, settings)
+            if not _same_as_wrapper(api):
+                api = None
+        except (OSError, AttributeError):
+            api = None
+        _C_API.append(api)
+    return _C_API[0]
+
+
+class _DirectCall:
+    """``daqp_quadprog(result, problem, settings)`` on an :class:`InPlaceQP`'s arrays."""
+
+    def __init__(self, api, H, g, A, bupper, blower, sense, x, lam):
+        quadprog, settings = api
+        n, m = g.shape[0], bupper.shape[0]
+        self.problem = _Problem(n, m, n, H.ctypes.data, g.ctypes.data,
+                                A.ctypes.data if A.shape[0] else None,
+                                bupper.ctypes.data if m else None,
+                                blower.ctypes.data if m else None,
+                                sense.ctypes.data if m else None, None, 0, 0)
+        self.result = _Result()
+        self.result.x = x.ctypes.data
+        self.result.lam = lam.ctypes.data if m else None
+        self.args = (ctypes.addressof(self.result), ctypes.addressof(self.problem),
+                     ctypes.addressof(settings))
+        self.solve = quadprog
+
+
+def _same_as_wrapper(api) -> bool:
+    """Does the direct call give what ``daqp.solve`` gives, bit for bit, on probe QPs (a
+    box-and-row QP like the CLF-QP's, the same with contradictory bounds, one with fixed
+    variables and equality rows)? Guards against a daqp whose structs differ from ours."""
+    rng = np.random.default_rng(0)
+    probes = []
+    for n, m in ((5, 1), (12, 6)):
+        root = rng.normal(size=(n, n))
+        H = root @ root.T + np.eye(n)
+        g, A = rng.normal(size=n), rng.normal(size=(m, n))
+        bupper = np.r_[np.full(n, 0.4), rng.uniform(0.0, 0.2, m)]
+        blower = np.r_[np.full(n, -0.4), np.full(m, -np.inf)]
+        bupper[n - 1], blower[n - 1] = np.inf, -np.inf
+        sense = np.zeros(n + m, dtype=np.intc)
+        probes.append((H, g, A, bupper, blower, sense))
+        bad = blower.copy()
+        bad[0] = 1.0
+        probes.append((H, g, A, bupper, bad, sense))
+        if n > 5:
+            fixed = bupper.copy(), blower.copy(), np.zeros(n + m, dtype=np.intc)
+            fixed[0][:3], fixed[1][:3] = 0.0, 0.0
+            fixed[1][n], fixed[2][n] = fixed[0][n], 5
+            probes.append((H, g, A, *fixed))
+    for H, g, A, bupper, blower, sense in probes:
+        x, lam = np.full(g.shape[0], np.nan), np.zeros(bupper.shape[0])
+        call = _DirectCall(api, H, g, A, bupper, blower, sense, x, lam)
+        call.solve(*call.args)
+        ref_x, ref_f, ref_flag, info = _DAQP_SOLVE(H, g, A, bupper, blower, sense)
+        if (call.result.exitflag != ref_flag or call.result.iter != info["iterations"]
+                or (ref_flag == 1 and not (np.array_equal(x, ref_x)
+                                           and call.result.fval == ref_f))):
+            return False
+    return True
+
+
+def daqp_direct_available() -> bool:
+    """Does :class:`InPlaceQP` call DAQP's C solver directly on this installation?"""
+    return _c_api() is not None
+
+
 class InPlaceQP:
     """A QP of fixed size held in DAQP's stacked form, refilled in place and solved as is.
 
@@ -161,18 +274,57 @@ class InPlaceQP:
         self.bupper = np.full(n + m, np.inf)
         self.blower = np.full(n + m, -np.inf)
         self.sense = np.zeros(n + m, dtype=np.intc)
+        self.result = QPResult()
+        self._bind()
+
+    def _bind(self) -> None:
+        """``problem`` (views of the arrays) and the direct call's structs (raw pointers):
+        built here, and again after unpickling rather than pickled."""
+        n = self.g.shape[0]
         self.problem = QuadraticProgram(self.H, self.g, self.A,
                                         lower=self.blower[n:], upper=self.bupper[n:],
                                         lb=self.blower[:n], ub=self.bupper[:n])
-        self.result = QPResult(problem=self.problem)
+        self.result.problem = self.problem
         self._args = (self.H, self.g, self.A, self.bupper, self.blower, self.sense)
+        api = _c_api() if self.solver == "daqp" else None
+        self._x = np.zeros(n)  # DAQP writes the solution here
+        self._lam = np.zeros(self.bupper.shape[0])
+        self._direct = None if api is None else _DirectCall(api, *self._args, self._x,
+                                                            self._lam)
+
+    def __getstate__(self) -> dict:
+        keep = ("solver", "H", "g", "A", "bupper", "blower", "sense", "result")
+        state = {key: self.__dict__[key] for key in keep}
+        state["result"] = self.result.copy()
+        state["result"].problem = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def solve(self) -> QPResult:
-        """Solve the QP as it is filled now; failures come back as ``found=False``."""
+        """Solve the QP as it is filled now; failures come back as ``found=False``.
+
+        ``result.x`` is a buffer of this object, rewritten by the next solve.
+        """
         if self.solver != "daqp":
             return self._solve_other()
         r = self.result
         clock = time.perf_counter
+        direct = self._direct
+        if direct is not None and daqp.solve is _DAQP_SOLVE:
+            out = direct.result
+            t0 = clock()
+            direct.solve(*direct.args)
+            r.solve_time_s = clock() - t0
+            exitflag = out.exitflag
+            if daqp_found(self._x, exitflag):
+                r.found, r.x, r.status = True, self._x, _daqp_status(exitflag)
+            else:
+                r.found, r.x, r.status = False, None, _refused(exitflag)
+            r.iterations = out.iter
+            return r
         t0 = clock()
         try:
             x, _fval, exitflag, info = daqp.solve(*self._args)
