@@ -309,7 +309,8 @@ def diagnose_command(args) -> int:
     s, diag = outcome.summary, outcome.summary["diagnosis"]
     status = f"fell at {s['survived_s']:.2f} s" if s["fell"] else f"ran {s['survived_s']:.2f} s"
     errors = ", ".join(f"{r['prediction_error_rms']:.3g}" for r in diag["rows"])
+    over = "" if window is None else f" over {window[0]:g}-{window[1]:g} s"
     print(f"{s['robot']} {s['controller']} {s['scenario']}: {status}; learned {diag['learned']}, "
           f"refused {diag['refused']}, skipped {diag['skipped']}, fallbacks {diag['fallbacks']}; "
-          f"rms label - prediction per row [{errors}]; -> {out_dir}")
+          f"rms label - prediction per row{over} [{errors}]; -> {out_dir}")
     return 0
