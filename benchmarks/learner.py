@@ -1,11 +1,11 @@
-"""Learner benchmark (SPEC 6): ``python benchmarks/learner.py [--quick]`` prints one JSON line."""
+"""Learner benchmark: ``python benchmarks/learner.py [--quick]`` prints one JSON line."""
 
 from __future__ import annotations
 
 import json
 import sys
 
-from resadapt.experiments.bench_learner import bench_learner
+from resadapt.experiments.bench import bench_learner
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,9 +1,9 @@
-"""QP solvers side by side on QPs recorded from closed-loop runs (SPEC 6).
+"""QP solvers side by side on QPs recorded from closed-loop runs.
 
     python benchmarks/qp_solvers.py [--quick]
 
-Prints one line per problem family and solver (median / p99 solve time [us], failures,
-agreement with DAQP), then the JSON of ``resadapt.experiments.bench.bench_qp``.
+Prints one line per robot and solver (median / p99 solve time [us], failures, agreement with
+DAQP) and the in-loop solver call, then the JSON of ``resadapt.experiments.bench.bench_qp``.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ def main(argv: list[str] | None = None) -> int:
     result = bench_qp(quick="--quick" in args)
     for family, table in result.items():
         print(f"{family}: {table['n_problems']} QPs, {table['n_variables']} variables, "
-              f"{table['n_constraint_rows']} constraint rows")
+              f"{table['n_constraint_rows']} constraint rows; in the loop DAQP takes "
+              f"{table['in_loop_solve_us_median']} us")
         for name, row in table["solvers"].items():
             print(f"  {name:<20} median {row['median_us']:8.2f} us  p99 {row['p99_us']:8.2f} us"
                   f"  x{row['vs_daqp_direct']:<6} failures {row['failures']:<4}"

@@ -1,4 +1,4 @@
-"""Soak: 10^7 sliding-window ridge updates against an exact refit (SPEC 2 and 7).
+"""Soak: 10^7 sliding-window ridge updates against an exact refit.
 
     python benchmarks/soak.py [--steps N] [--checkpoints C]
 

@@ -1,4 +1,4 @@
-"""Do sweeps scale with workers? (SPEC 6) The same sweep with 1 and with N workers, in one run.
+"""Do sweeps scale with workers? The same sweep with 1 and with N workers, in one run.
 
     python benchmarks/sweep_scaling.py [--workers N] [--executor local|ray]
         [--cells K] [--duration S] [--quick]

@@ -14,6 +14,9 @@ REQUIRED = [
     "learner.update_us_k1000", "learner.refit_us_k1000", "learner.speedup_k1000",
     "learner.biped_update_us", "learner.biped_speedup",
     "learner.batched_per_robot_us", "learner.batched_speedup",
+    "learner.batched_memory.state_bytes", "learner.batched_memory.copy_bandwidth_gb_s",
+    "learner.batched_memory.min_per_robot_us", "learner.batched_memory.measured_over_min",
+    "machine.copy_bandwidth_gb_s_256mb",
     "biped.control_step_us_median", "biped.control_step_us_p99", "biped.realtime_factor",
     "quadruped.control_step_us_median", "quadruped.control_step_us_p99",
     "quadruped.realtime_factor",
@@ -53,10 +56,10 @@ def test_figure_is_a_positive_number(report, key):
     assert _positive(_get(report, key)), (key, _get(report, key))
 
 
-@pytest.mark.parametrize("family", ["biped_clf_qp", "quadruped_force_qp"])
-def test_qp_solvers_side_by_side_on_recorded_problems(report, family):
-    qp = report["qp"][family]
-    assert qp["n_problems"] >= 50
+@pytest.mark.parametrize("robot", ["biped", "quadruped"])
+def test_qp_solvers_side_by_side_on_recorded_problems(report, robot):
+    qp = report["qp"][robot]
+    assert qp["n_problems"] >= 50 and _positive(qp["in_loop_solve_us_median"])
     for name in SOLVERS:
         row = qp["solvers"][name]
         assert _positive(row["median_us"]) and _positive(row["p99_us"]), (name, row)
@@ -67,8 +70,14 @@ def test_qp_solvers_side_by_side_on_recorded_problems(report, family):
 def test_targets_and_machine_are_reported(report):
     assert report["quick"] is True and report["machine"]["cpus"] >= 1
     for name, target in report["targets"].items():
-        assert target["met"] in (True, False, None), name
+        assert target["met"] in (True, False), name
         assert _positive(target["value"]), name
+    for robot in ("biped", "quadruped"):  # the in-loop costs against their kernels
+        ratio = report["targets"][f"{robot}.breakdown_us.qp_solve / qp.{robot}.solvers."
+                                  "daqp_direct.median_us <= 1.5"]
+        assert ratio["value"] == pytest.approx(ratio["numerator"] / ratio["denominator"],
+                                               abs=1e-3)
+        assert f"{robot}.breakdown_us.learner / learner.update_us <= 3" in report["targets"]
 
 
 def test_sweep_scaling_script_reports_a_ratio_and_equal_tables():

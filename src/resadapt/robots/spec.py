@@ -96,7 +96,8 @@ class RobotSpec:
     names a robot: ``panels`` of its time-series figures (a panel whose channels a run lacks is
     skipped), ``table_columns`` of the demo's summary table, ``units`` of its channels and
     metrics (axis labels), the video ``camera``, the ``bench_scenario`` that ``resadapt bench``
-    times (None: not benched) and the ``verdict`` word of a run that did not fall.
+    times (None: not benched) with ``bench_step_us``, the median control step [us] it is held
+    to there (None: no target), and the ``verdict`` word of a run that did not fall.
     """
 
     name: str
@@ -114,6 +115,7 @@ class RobotSpec:
     units: Mapping[str, str] = field(default_factory=dict)
     camera: Camera = Camera(body=None, distance=2.5, azimuth=120.0, elevation=-15.0)
     bench_scenario: str | None = None
+    bench_step_us: float | None = None
     verdict: str = "walked"
 
     def check_controller(self, controller: str) -> str:

@@ -41,5 +41,6 @@ SPEC = RobotSpec(
            "mean_forward_speed": "m/s", "model_fallback_fraction": "-"},
     camera=Camera(body="torso", distance=3.2, azimuth=90.0, elevation=-8.0),
     bench_scenario="nominal",
+    bench_step_us=25.0,
     verdict="walked",
 )

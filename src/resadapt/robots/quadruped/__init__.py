@@ -47,5 +47,6 @@ SPEC = RobotSpec(
            "payload_at_rated_torque_kg": "kg"},
     camera=Camera(body="trunk", distance=1.8, azimuth=120.0, elevation=-18.0),
     bench_scenario="no-payload",
+    bench_step_us=35.0,
     verdict="walked",
 )

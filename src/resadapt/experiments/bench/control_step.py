@@ -1,0 +1,64 @@
+"""Closed-loop timing of one robot's control step, with its phase breakdown.
+
+Headline figures (median and p99 of the step [us], realtime factor) are medians over
+``repeats`` unprofiled runs of the robot's residual controller on its bench scenario
+(``RobotSpec.bench_scenario``), after a warm-up run that loads the compiled kernels. The
+breakdown comes from one more run built with ``profile=true`` (the robot's own phase timers,
+``timing_breakdown_us``), which adds ~0.2 us per timed call and so is kept out of the
+headline figures.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def benched_robots() -> list[tuple[str, str]]:
+    """(name, bench scenario) of every registered robot that declares a bench scenario."""
+    from resadapt.robots import ROBOT_NAMES, get_robot
+
+    out = []
+    for name in ROBOT_NAMES:
+        scenario = get_robot(name).bench_scenario
+        if scenario is not None:
+            out.append((name, scenario))
+    return out
+
+
+def bench_robot(robot: str, duration_s: float, repeats: int = 3,
+                scenario: str | None = None, overrides: dict | None = None) -> dict:
+    """Closed-loop timing of ``robot`` with the residual controller (see module docstring);
+    ``scenario`` defaults to the robot's bench scenario."""
+    from resadapt.experiments.run import RunRequest, execute
+    from resadapt.robots import get_robot
+
+    scenario = scenario or get_robot(robot).bench_scenario
+    overrides = dict(overrides or {})
+
+    def request(duration: float, **extra) -> RunRequest:
+        return RunRequest(robot=robot, controller="residual", scenario=scenario,
+                          overrides={**overrides, **extra}, duration_s=duration)
+
+    # warm-up: loads every compiled kernel, some only at the first impacts (biped: < 1 s)
+    cold = execute(request(min(1.0, duration_s))).loop
+    runs = [execute(request(duration_s)).summary for _ in range(repeats)]
+    medians = [s["timing"]["control_step_us_median"] for s in runs]
+    p99s = [s["timing"]["control_step_us_p99"] for s in runs]
+    rtfs = [s["timing"]["realtime_factor"] for s in runs]
+    rtf = float(np.median(rtfs))
+    profiled = execute(request(duration_s, profile="true")).summary["timing"]
+    return {
+        "scenario": scenario,
+        "simulated_s": runs[-1]["survived_s"],
+        "fell": any(s["fell"] for s in runs),
+        "repeats": repeats,
+        "control_step_us_median": round(float(np.median(medians)), 2),
+        "control_step_us_p99": round(float(np.median(p99s)), 2),
+        "realtime_factor": round(rtf, 3),
+        "realtime_factor_runs": rtfs,
+        "qp_failures": int(sum(s["qp_failures"] for s in runs)),
+        # what the first run in a fresh process pays once to load the compiled kernels
+        "cold_start_extra_ms": round(max(0.0, cold.wall_s - cold.survived_s / rtf) * 1e3, 1),
+        "breakdown_us": profiled.get("breakdown_us"),
+        "profiled_control_step_us_median": profiled["control_step_us_median"],
+    }
