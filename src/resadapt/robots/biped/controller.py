@@ -156,9 +156,10 @@ class BipedController:
             self.hold_off -= 1
         out = self.outputs
         residual = self.residual
-        if (residual.learn(out.ydd if out.ydd_ready else None, fresh, usable)
-                and self.windows is not None):
-            self.windows.collect(self.stance, residual.covariate, residual.label)
+        learned = residual.learn(out.ydd if out.ydd_ready else None, fresh, usable)
+        windows = self.windows
+        if learned and windows is not None and not windows.full[self.stance]:
+            windows.collect(self.stance, residual.covariate, residual.label)
 
     def update(self, q: np.ndarray, qd: np.ndarray, fresh: bool = True) -> np.ndarray:
         """Motor torques [N m] for the readings (q, qd) (``fresh`` False: a held reading).

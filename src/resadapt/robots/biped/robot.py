@@ -145,10 +145,11 @@ class BipedRobot(SampleAccounting):
         """Median [us] per phase of the profiled control steps, or None if not profiled.
 
         Phases: estimation (sensor guard, only with faults enabled), outputs (touchdown
-        detection, y, dy, J_y and the phase s), nominal_model (a_bar, b_bar), learner (finite
-        difference, label, update and corrected terms), qp_build, qp_solve (the solver, and the
-        fallback law when it fails), other (torque mapping, bookkeeping) and control (the whole
-        step).
+        detection, y, dy, J_y, the phase s and the finite-difference ydd), nominal_model
+        (a_bar, b_bar), learner (the residual step: label, update, window collection, corrected
+        terms and gain check), qp_build, qp_solve (the solver, and the fallback law when it
+        fails), other (taking the QP's input, holding the sample, torque mapping, bookkeeping)
+        and control (the whole step).
         """
         return None if self.profiler is None else self.profiler.medians_us()
 

@@ -43,14 +43,14 @@ class WindowRestore:
 
     ``make`` builds a fresh learner like the step's (``learn_one``, ``n_samples``, ``reset``);
     ``window`` is its k. The controller calls :meth:`collect` with every sample the step
-    learned (its filtered ``covariate`` and ``label``) and :meth:`touchdown` when a stance
-    begins.
+    learned (its filtered ``covariate`` and ``label``) while ``full[stance]`` is False, and
+    :meth:`touchdown` when a stance begins.
     """
 
     def __init__(self, make: Callable[[], object], window: int):
         self.window = window
-        self._first = {C.RIGHT: make(), C.LEFT: make()}
-        self._full = {C.RIGHT: False, C.LEFT: False}
+        self._first = [make(), make()]  # indexed by stance leg (constants.RIGHT, LEFT)
+        self.full = [False, False]  # that leg's collector holds a full window
         self.restores = 0  # touchdowns that handed the step a restored window
 
     @property
@@ -63,7 +63,7 @@ class WindowRestore:
         time if it is full (the step's learner becomes the next collector), else start
         collecting afresh."""
         first = self._first[stance]
-        if self._full[stance]:
+        if self.full[stance]:
             old = step.learner
             step.set_learner(first)
             old.reset()
@@ -71,11 +71,11 @@ class WindowRestore:
             self.restores += 1
         else:
             first.reset()
-        self._full[stance] = False
+        self.full[stance] = False
 
     def collect(self, stance: int, covariate: np.ndarray, label: np.ndarray) -> None:
         """A sample the step learned in a stance on leg ``stance``: kept until k are held."""
-        if not self._full[stance]:
+        if not self.full[stance]:
             first = self._first[stance]
             first.learn_one(covariate, label)
-            self._full[stance] = first.n_samples >= self.window
+            self.full[stance] = first.n_samples >= self.window
