@@ -251,7 +251,7 @@ class QuadrupedRobot(SampleAccounting):
         rec["contact"] = ctrl.gait.in_stance
         rec["pdd_des"] = ctrl.pdd_des
         rec["accel_measured"] = ctrl.last_accel
-        rec["qp_found"] = 1.0 if ctrl.qp.last_found else 0.0
+        rec["qp_found"] = 1.0 if ctrl.qp.result.found else 0.0
         if self.pusher is not None:
             rec["push_force"] = self.pusher.force
         residual = self.residual

@@ -169,11 +169,6 @@ class StanceForceQP:
         """The last solve's result."""
         return self._qp.result
 
-    @property
-    def last_found(self) -> bool:
-        """Did the last solve find a solution (else ``forces`` is the fallback)?"""
-        return self._qp.result.found
-
     def build(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QuadraticProgram:
         """The QP at this state, built in place (``problem``)."""
         qp = self._qp
