@@ -89,8 +89,8 @@ def test_daqp_acceptance():
     assert daqp_found(x, 1) and daqp_found(x, 2)
     assert not daqp_found(x, -1) and not daqp_found(x, 0)
     assert not daqp_found(np.array([1.0, np.inf, 0.0]), 1)
-    with np.errstate(over="ignore"):  # an entry whose square overflows is refused alike
-        assert not daqp_found(np.array([1e200, 0.0, 0.0]), 1)
+    assert not daqp_found(np.array([1.0, np.nan, 0.0]), 2)
+    assert not daqp_found(np.array([np.inf, -np.inf, 0.0]), 1)
 
 
 def test_unknown_solver_raises_naming_the_valid_ones():

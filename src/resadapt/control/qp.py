@@ -120,8 +120,9 @@ class QPResult:
 
 def daqp_found(x: np.ndarray, exitflag: int) -> bool:
     """Is DAQP's answer a solution: exit flag 1 (optimal) or 2 (soft optimal), and finite?"""
-    # x . x is finite iff every entry is (or an entry is above ~1e154: refused alike)
-    return (exitflag == 1 or exitflag == 2) and math.isfinite(x.dot(x))
+    # the sum is finite iff every entry is (or the entries near 1e308: refused alike); summing
+    # the list of floats costs less than any numpy reduction on arrays this small
+    return (exitflag == 1 or exitflag == 2) and math.isfinite(sum(x.tolist()))
 
 
 _DAQP_STATUS: dict[int, str] = {}
@@ -261,9 +262,12 @@ class InPlaceQP:
     ``problem`` is a :class:`QuadraticProgram` over views of the same arrays, so it always shows
     the QP as last filled. :meth:`solve` returns ``result``, one :class:`QPResult` rewritten
     by every solve (its ``problem`` is ``problem``): ``result.copy()`` keeps one.
+    ``solution`` (n,), if given, is the array DAQP writes the solution into (say, the owner's
+    command, which then needs no copy); by default one of this object's.
     """
 
-    def __init__(self, n_variables: int, n_rows: int, solver: str = "daqp"):
+    def __init__(self, n_variables: int, n_rows: int, solver: str = "daqp",
+                 solution: np.ndarray | None = None):
         if solver not in SOLVERS:  # misuse raises here, where the loop cannot hide it
             raise UnknownChoiceError("QP solver", solver, SOLVERS)
         n, m = int(n_variables), int(n_rows)
@@ -274,6 +278,12 @@ class InPlaceQP:
         self.bupper = np.full(n + m, np.inf)
         self.blower = np.full(n + m, -np.inf)
         self.sense = np.zeros(n + m, dtype=np.intc)
+        if solution is None:
+            solution = np.zeros(n)
+        elif solution.shape != (n,) or solution.dtype != np.float64 \
+                or not solution.flags.c_contiguous:
+            raise ShapeError(f"solution must be a contiguous float64 ({n},) array")
+        self._x = solution
         self.result = QPResult()
         self._bind()
 
@@ -287,13 +297,12 @@ class InPlaceQP:
         self.result.problem = self.problem
         self._args = (self.H, self.g, self.A, self.bupper, self.blower, self.sense)
         api = _c_api() if self.solver == "daqp" else None
-        self._x = np.zeros(n)  # DAQP writes the solution here
         self._lam = np.zeros(self.bupper.shape[0])
         self._direct = None if api is None else _DirectCall(api, *self._args, self._x,
                                                             self._lam)
 
     def __getstate__(self) -> dict:
-        keep = ("solver", "H", "g", "A", "bupper", "blower", "sense", "result")
+        keep = ("solver", "H", "g", "A", "bupper", "blower", "sense", "_x", "result")
         state = {key: self.__dict__[key] for key in keep}
         state["result"] = self.result.copy()
         state["result"].problem = None

@@ -121,6 +121,19 @@ def fill_torque_rows(jac, rot, contact, torque_limit, out_a, out_bu, out_bl, fir
                 out_bl[first_bound + 3 * leg + j] = -_INF
 
 
+@njit(cache=True)
+def fill_stance_qp(a, b, r_world, contact, pdd_des, jac, rot, q_weight, r_weight, fz_min,
+                   fz_max, torque_limit, limits_torque, out_g_map, out_m, out_h, out_g, out_a,
+                   out_bu, out_bl):
+    """The whole build in one call: grasp map, cost and bounds, and (``limits_torque``) the
+    torque rows 16-27 with their bounds."""
+    fill_grasp_map(r_world, out_g_map)
+    fill_qp(a, b, out_g_map, contact, pdd_des, q_weight, r_weight, fz_min, fz_max, out_m, out_h,
+            out_g, out_bu, out_bl)
+    if limits_torque:
+        fill_torque_rows(jac, rot, contact, torque_limit, out_a, out_bu, out_bl, 16, 28)
+
+
 def friction_rows(mu: float) -> np.ndarray:
     """A (16, 12) with A f <= 0 the friction pyramid: +-f_x - mu f_z <= 0, +-f_y - mu f_z <= 0."""
     a = np.zeros((16, 12))
@@ -153,11 +166,12 @@ class StanceForceQP:
         self.torque_limit = float(torque_limit)
         self.limits_torque = bool(np.isfinite(self.torque_limit))
         n_rows = 16 + (12 if self.limits_torque else 0)
-        self._qp = InPlaceQP(12, n_rows)
+        self.forces = np.zeros(12)
+        self._qp = InPlaceQP(12, n_rows, solution=self.forces)  # DAQP writes the forces
         self._qp.A[:16] = friction_rows(mu)
         self.G = np.zeros((6, 12))
         self.M = np.zeros((6, 12))
-        self.forces = np.zeros(12)
+        self._no_jac, self._no_rot = np.zeros((4, 3, 3)), np.eye(3)  # unused placeholders
 
     @property
     def problem(self) -> QuadraticProgram:
@@ -171,25 +185,24 @@ class StanceForceQP:
 
     def build(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QuadraticProgram:
         """The QP at this state, built in place (``problem``)."""
-        qp = self._qp
-        fill_grasp_map(r_world, self.G)
-        fill_qp(a, b, self.G, contact, pdd_des, self.q_weight, self.r_weight, self.fz_min,
-                self.fz_max, self.M, qp.H, qp.g, qp.bupper, qp.blower)
-        if self.limits_torque:
-            if jac is None or rot is None:
+        if jac is None or rot is None:
+            if self.limits_torque:
                 raise ShapeError("a torque-limited stance QP needs the leg Jacobians and rot")
-            fill_torque_rows(jac, rot, contact, self.torque_limit, qp.A, qp.bupper, qp.blower,
-                             16, 28)
+            jac, rot = self._no_jac, self._no_rot
+        qp = self._qp
+        fill_stance_qp(a, b, r_world, contact, pdd_des, jac, rot, self.q_weight, self.r_weight,
+                       self.fz_min, self.fz_max, self.torque_limit, self.limits_torque, self.G,
+                       self.M, qp.H, qp.g, qp.A, qp.bupper, qp.blower)
         return qp.problem
 
     def solve(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QPResult:
         """Build and solve; on failure ``forces`` holds the fallback (weight over stance feet)."""
         self.build(a, b, r_world, contact, pdd_des, jac, rot)
         result = self._qp.solve()
-        if result.found:
-            self.forces[:] = result.x
-        else:
+        if not result.found:
             self.fallback(contact)
+        elif result.x is not self.forces:  # DAQP's wrapper returns its own array
+            self.forces[:] = result.x
         return result
 
     def fallback(self, contact) -> None:
