@@ -295,6 +295,8 @@ def test_fall_detection():
     robot = make()
     robot.data.qpos[C.IZ] = 0.3
     assert "height" in robot.fall_reason()
+    robot.data.qvel[C.IX] = np.nan
+    assert "non-finite" in robot.fall_reason()
 
 
 def test_record_channels_have_fixed_shapes():

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 
 import mujoco
+import numba
 import numpy as np
 
 from resadapt.robots.biped import constants as C
@@ -37,6 +38,23 @@ MIN_HIP_HEIGHT_M = 0.5
 MAX_TORSO_PITCH_RAD = 0.8
 MIN_STEP_TIME_S = 0.1  # a touchdown sooner than this after the last one is not a new step
 SENSED_FIELDS = ("qpos", "qvel")  # what the controller reads of the plant (with the contacts)
+
+
+@numba.njit(cache=True)
+def state_fault(qpos, qvel, min_z, max_pitch):
+    """0 if the state is upright, else why not: 1 non-finite, 2 hip below ``min_z`` [m],
+    3 torso pitch beyond +-``max_pitch`` [rad] (checked in that order)."""
+    for i in range(qpos.shape[0]):
+        if not np.isfinite(qpos[i]):
+            return 1
+    for i in range(qvel.shape[0]):
+        if not np.isfinite(qvel[i]):
+            return 1
+    if qpos[C.IZ] < min_z:
+        return 2
+    if abs(qpos[C.IPITCH]) > max_pitch:
+        return 3
+    return 0
 
 
 class BipedRobot(SampleAccounting):
@@ -187,25 +205,25 @@ class BipedRobot(SampleAccounting):
         self._ctrl[:] = controller.update(q, qd, fresh)
 
     def record(self) -> dict[str, np.ndarray | float]:
-        d = self.data
         c = self.controller
         if c.residual is not None:
             w, bias = c.residual.parameter_norms()
         else:
             w = bias = 0.0
+        qpos, out = self._qpos, c.outputs
         return {
-            "t": float(d.time),
-            "y": c.outputs.y.copy(),
-            "dy": c.outputs.dy.copy(),
+            "t": self.data.time,
+            "y": out.y.copy(),
+            "dy": out.dy.copy(),
             "torque": c.torque.copy(),
             "V": c.qp.V,
             "slack": c.slack,
-            "torso_pitch": float(d.qpos[C.IPITCH]),
-            "hip_x": float(d.qpos[C.IX]),
-            "hip_z": float(d.qpos[C.IZ]),
-            "hip_vx": float(d.qvel[C.IX]),
+            "torso_pitch": float(qpos[C.IPITCH]),
+            "hip_x": float(qpos[C.IX]),
+            "hip_z": float(qpos[C.IZ]),
+            "hip_vx": float(self._qvel[C.IX]),
             "stance": float(c.stance),
-            "phase": c.outputs.s,
+            "phase": out.s,
             "residual_weight_norm": w,
             "residual_bias_norm": bias,
             "qp_found": float(c.found),
@@ -221,14 +239,15 @@ class BipedRobot(SampleAccounting):
         final ``mj_forward`` makes a touchdown during that substep visible to the next
         :meth:`control`, so the learning sample that straddles it is skipped.
         """
+        m, d, pusher = self.model, self.data, self.pusher
         for _ in range(self._substeps):
-            if self.pusher is not None:
-                self.pusher.apply(self.data)
-            mujoco.mj_step(self.model, self.data)
+            if pusher is not None:
+                pusher.apply(d)
+            mujoco.mj_step(m, d)
             self._check_ground_contacts()
             if self._fall is not None:
                 return
-        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_forward(m, d)
         self._check_ground_contacts()
 
     def _check_ground_contacts(self) -> None:
@@ -241,18 +260,17 @@ class BipedRobot(SampleAccounting):
                 return
 
     def fall_reason(self) -> str | None:
-        d = self.data
         if self._fall is not None:
             return self._fall
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        qpos = self._qpos
+        fault = state_fault(qpos, self._qvel, MIN_HIP_HEIGHT_M, MAX_TORSO_PITCH_RAD)
+        if fault == 0:
+            return None
+        if fault == 1:
             return "state diverged (non-finite)"
-        z = d.qpos[C.IZ]
-        if z < MIN_HIP_HEIGHT_M:
-            return f"hip height {z:.2f} m below {MIN_HIP_HEIGHT_M} m"
-        pitch = d.qpos[C.IPITCH]
-        if abs(pitch) > MAX_TORSO_PITCH_RAD:
-            return f"torso pitch {pitch:.2f} rad beyond +-{MAX_TORSO_PITCH_RAD} rad"
-        return None
+        if fault == 2:
+            return f"hip height {qpos[C.IZ]:.2f} m below {MIN_HIP_HEIGHT_M} m"
+        return f"torso pitch {qpos[C.IPITCH]:.2f} rad beyond +-{MAX_TORSO_PITCH_RAD} rad"
 
     # -- summary -------------------------------------------------------------------------------
     def metrics(self, series: dict[str, np.ndarray]) -> dict[str, float]:
