@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from helpers import without_timing
 
@@ -11,28 +9,43 @@ from resadapt.experiments.run import RunRequest, execute
 from resadapt.sim.profile import StepProfiler
 
 
+class FakeClock:
+    """Time that moves only when the toy says it worked: exact, whatever the machine's load."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
 class Parts:
+    def __init__(self, clock: FakeClock):
+        self.clock = clock
+
     def inner(self):
-        time.sleep(0.002)
+        self.clock.now += 0.002
 
     def outer(self):
-        time.sleep(0.001)
+        self.clock.now += 0.001
         self.inner()
 
 
 class Toy:
-    def __init__(self):
-        self.parts = Parts()
+    def __init__(self, clock: FakeClock | None = None):
+        self.clock = clock or FakeClock()
+        self.parts = Parts(self.clock)
 
     def control(self):
         self.parts.outer()
+        self.clock.now += 0.0005  # unattributed work: "other"
         return 42
 
 
 def test_exclusive_times_add_up_to_the_step():
     toy = Toy()
     plain = toy.control
-    profiler = StepProfiler()
+    profiler = StepProfiler(clock=toy.clock)
     profiler.wrap(toy.parts, "inner", "inner")
     profiler.wrap(toy.parts, "outer", "outer")
     profiler.attach(toy)
@@ -41,10 +54,11 @@ def test_exclusive_times_add_up_to_the_step():
         assert toy.control() == 42
     samples = profiler.samples_us()
     assert profiler.n_steps == 5 and set(samples) == {"inner", "outer", "other", "control"}
-    total = samples["inner"] + samples["outer"] + samples["other"]
-    np.testing.assert_allclose(total, samples["control"], rtol=0.05)
-    assert np.all(samples["inner"] >= 1900) and np.all(samples["outer"] >= 900)
-    assert np.all(samples["outer"] < samples["inner"])  # inner's time is not charged twice
+    # exclusive times: inner's 2 ms are not charged to outer again
+    np.testing.assert_allclose(samples["inner"], 2000.0)
+    np.testing.assert_allclose(samples["outer"], 1000.0)
+    np.testing.assert_allclose(samples["other"], 500.0)
+    np.testing.assert_allclose(samples["control"], 3500.0)
     other = Toy()
     assert "control" not in other.__dict__  # other instances untouched
 

@@ -32,14 +32,14 @@ TOTAL = "control"
 class StepProfiler:
     """Per-step exclusive time [s] of named phases; medians over steps in microseconds."""
 
-    def __init__(self, capacity: int = 1 << 16):
+    def __init__(self, capacity: int = 1 << 16, clock: Callable[[], float] = time.perf_counter):
         self.phases: list[str] = []
         self._index: dict[str, int] = {}
         self._acc = np.zeros(0)
         self._steps: list[np.ndarray] = []
         self.capacity = int(capacity)
         self._inner = 0.0  # time spent in wrapped callees of the call being timed
-        self._clock = time.perf_counter
+        self._clock = clock  # seconds; injectable so tests need not measure real time
 
     def _phase(self, name: str) -> int:
         if name not in self._index:
