@@ -12,13 +12,13 @@ from resadapt.errors import ConfigError, UnknownChoiceError
 from resadapt.experiments.config import apply_overrides
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped import constants as C
+from resadapt.robots.biped.controller import build as build_controller
 from resadapt.robots.biped.dynamics import (
     rigid_impact,
     stance_dofs,
     stance_foot_kernel,
     swap_legs,
 )
-from resadapt.robots.biped.controller import build as build_controller
 from resadapt.robots.biped.gain_check import gain_passes
 from resadapt.robots.biped.gait import load_gait, output_kernel
 from resadapt.robots.biped.model import PlantParameters, build_model

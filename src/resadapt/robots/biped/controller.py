@@ -4,12 +4,12 @@ Each control period (1 kHz), :meth:`BipedController.update` takes the joint read
 and returns motor torques:
 
 1. ``outputs`` (:class:`~resadapt.robots.biped.gait.VirtualConstraints`): y, dy, J_y of the
-   Bezier virtual constraints in force;
+   Bezier virtual constraints in force, and ydd_measured, the finite difference of dy over
+   the last period (in which the last u was held);
 2. ``residual`` (a :class:`~resadapt.learning.step.ResidualStep`, residual controller only)
    learns the last period's sample: label = ydd_measured - (a_bar u + b_bar) of the last step,
-   with ydd_measured the finite difference of dy (over the period in which u was held) and
-   covariate u the torque the plant applied (the QP keeps |u| within the limit the plant clips
-   at, so commanded = applied). Samples whose difference straddles an impact or a held
+   covariate u the torque the plant applied (the QP keeps |u| within the limit the plant
+   clips at, so commanded = applied). Samples whose difference straddles an impact or a held
    reading, or that fall in the ``impact_skip_steps`` after an impact (the soft impact settles
    in ~20-30 ms), are not learned from. Covariate and label pass through the same low-pass
    (``sample_cutoff_hz``, :mod:`~resadapt.robots.biped.stance_residual`);
@@ -56,7 +56,7 @@ from resadapt.robots.biped.speed import OverspeedLimiter
 from resadapt.robots.biped.stance_residual import WindowRestore
 from resadapt.robots.spec import CONTROLLERS
 
-# stance-order inputs after the stance legs swap: [new stance hip, knee, new swing hip, knee]
+# the last input in the new stance order after a touchdown: the motors keep their torques
 SWAP_LEGS = (2, 3, 0, 1)
 
 

@@ -5,8 +5,9 @@ gain, G = a_bar^-1 (a_bar + a_res) is I where the residual adds nothing and 1/s 
 direction that is s times heavier or weaker. The plants' own models on the shipped scenarios
 give eigenvalues of G with real parts 0.5 (mass2x, input-half), >= 0.27 (torso4x) and >= 0.24
 (right-leg4x) (each plant's own parameters in the controller's model): a heavier or weaker
-plant scales directions down, never reverses them. An eigenvalue near or below 0 means a window the torques
-did not excite, and a QP that then pushes an input the wrong way (``docs/biped.md``).
+plant scales directions down, never reverses them. An eigenvalue near or below 0 means a
+window the torques did not excite, and a QP that then pushes an input the wrong way
+(``docs/biped.md``).
 :func:`gain_passes` is the test the control loop runs each step (``min_gain_ratio``), handed
 to the residual step as :class:`RelativeGainCheck`.
 """
