@@ -90,6 +90,10 @@ class BipedRobot(SampleAccounting):
         self._floor = m.geom("floor").id
         self._foot_geom = (m.geom("right_foot").id, m.geom("left_foot").id)
         self._toe_site = (m.site("right_toe").id, m.site("left_toe").id)
+        self._site_xpos = self.data.site_xpos
+        # above this height [m] a foot's centre (its toe site) cannot touch the floor (z = 0)
+        margin = max(float(m.geom_margin[g]) for g in (*self._foot_geom, self._floor))
+        self._clear_of_floor_m = C.FOOT_RADIUS_M + margin + 1e-3
         self.n_impacts = 0
         self._last_impact_s = -math.inf
         self._fall: str | None = None
@@ -173,7 +177,10 @@ class BipedRobot(SampleAccounting):
 
     # -- loop ----------------------------------------------------------------------------------
     def _swing_foot_touching(self) -> bool:
-        foot = self._foot_geom[1 - self.controller.stance]
+        swing = 1 - self.controller.stance
+        if self._site_xpos[self._toe_site[swing], 2] > self._clear_of_floor_m:
+            return False  # in the air: no need to read the contacts
+        foot = self._foot_geom[swing]
         floor = self._floor
         for g1, g2 in self.data.contact.geom.tolist():
             if (g1 == foot and g2 == floor) or (g2 == foot and g1 == floor):
