@@ -216,7 +216,9 @@ class _DirectCall:
 def _same_as_wrapper(api) -> bool:
     """Does the direct call give what ``daqp.solve`` gives, bit for bit, on probe QPs (a
     box-and-row QP like the CLF-QP's, the same with contradictory bounds, one with fixed
-    variables and equality rows)? Guards against a daqp whose structs differ from ours."""
+    variables and equality rows), and leave the shared settings as they were? Guards against
+    a daqp whose structs or behaviour differ from what this call assumes."""
+    settings_before = api[1].raw
     rng = np.random.default_rng(0)
     probes = []
     for n, m in ((5, 1), (12, 6)):
@@ -245,7 +247,7 @@ def _same_as_wrapper(api) -> bool:
                 or (ref_flag == 1 and not (np.array_equal(x, ref_x)
                                            and call.result.fval == ref_f))):
             return False
-    return True
+    return api[1].raw == settings_before
 
 
 def daqp_direct_available() -> bool:
