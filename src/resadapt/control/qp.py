@@ -145,6 +145,7 @@ def _refused(exitflag: int) -> str:
 # ------------------------------------------------------------------ DAQP's C solver, directly
 
 _DAQP_SOLVE = daqp.solve  # the wrapper as imported; a replaced one (tests inject faults) is used
+_clock = time.perf_counter
 
 
 class _Problem(ctypes.Structure):
@@ -319,35 +320,36 @@ class InPlaceQP:
 
         ``result.x`` is a buffer of this object, rewritten by the next solve.
         """
-        if self.solver != "daqp":
-            return self._solve_other()
-        r = self.result
-        clock = time.perf_counter
         direct = self._direct
-        if direct is not None and daqp.solve is _DAQP_SOLVE:
-            out = direct.result
-            t0 = clock()
-            direct.solve(*direct.args)
-            r.solve_time_s = clock() - t0
-            exitflag = out.exitflag
-            if daqp_found(self._x, exitflag):
-                r.found, r.x, r.status = True, self._x, _daqp_status(exitflag)
-            else:
-                r.found, r.x, r.status = False, None, _refused(exitflag)
-            r.iterations = out.iter
-            return r
+        if direct is None or daqp.solve is not _DAQP_SOLVE:
+            return self._solve_wrapper() if self.solver == "daqp" else self._solve_other()
+        clock = _clock
         t0 = clock()
+        direct.solve(*direct.args)
+        t1 = clock()
+        r, out, x = self.result, direct.result, self._x
+        r.solve_time_s = t1 - t0
+        exitflag = out.exitflag
+        if daqp_found(x, exitflag):
+            r.found, r.x, r.status = True, x, _daqp_status(exitflag)
+        else:
+            r.found, r.x, r.status = False, None, _refused(exitflag)
+        r.iterations = out.iter
+        return r
+
+    def _solve_wrapper(self) -> QPResult:
+        """Through ``daqp.solve`` (the direct call unavailable, or ``daqp.solve`` replaced)."""
+        r = self.result
+        t0 = _clock()
         try:
             x, _fval, exitflag, info = daqp.solve(*self._args)
         except Exception as exc:  # noqa: BLE001  (runtime failure is data, never raise in the loop)
-            r.solve_time_s = clock() - t0
+            r.solve_time_s = _clock() - t0
             r.found, r.x, r.status, r.iterations = False, None, f"daqp error: {exc}", 0
             return r
-        r.solve_time_s = clock() - t0
+        r.solve_time_s = _clock() - t0
         if daqp_found(x, exitflag):
-            r.found = True
-            r.x = x
-            r.status = _daqp_status(exitflag)
+            r.found, r.x, r.status = True, x, _daqp_status(exitflag)
         else:
             r.found, r.x, r.status = False, None, _refused(exitflag)
         r.iterations = info.get("iterations", 0) if info.__class__ is dict else 0
