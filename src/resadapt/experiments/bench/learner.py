@@ -10,7 +10,9 @@ two figures measured in this process, so a busy machine slows both sides alike.
 - ``*_k1000``: the same at k = 1000 (the update must not grow with k).
 - ``biped_*``: d = m = 4, k = 100.
 - ``batched_per_robot_us``: one ``BatchedSlidingWindowRidge.learn`` over N = 1000 robots
-  (numba threads on), divided by N; ``batched_speedup`` = ``update_us`` / that.
+  (numba threads on), divided by N; ``batched_speedup`` = ``update_us`` / that;
+  ``batched_serial_*``: the same in one thread (``parallel=False``; steadier on a busy machine,
+  where the threads wait for each other).
 - ``batched_memory``: the bytes one robot-step must move (:func:`batched_traffic`), the copy
   bandwidth of the machine on a working set of the same size, the minimum per-robot time
   they allow, and the measured time over that minimum.
@@ -90,10 +92,10 @@ def _pair(m, d, k, repeats, steps, rng):
     return float(np.median(upd)), float(np.median(ref))
 
 
-def _batched(n_robots, m, d, k, repeats, steps, rng):
+def _batched(n_robots, m, d, k, repeats, steps, rng, parallel=True):
     u = rng.normal(0.0, 1.0, (64, n_robots, m))
     y = rng.normal(0.0, 1.0, (64, n_robots, d))
-    learner = BatchedSlidingWindowRidge(n_robots, m, d, window=k)
+    learner = BatchedSlidingWindowRidge(n_robots, m, d, window=k, parallel=parallel)
     for t in range(k + 10):
         learner.learn(u[t % 64], y[t % 64])
     times = []
@@ -165,6 +167,7 @@ def bench_learner(repeats: int = 7, quick: bool = False) -> dict:
     upd_k, ref_k = _pair(6, 6, 1000, repeats, steps, rng)
     upd_b, ref_b = _pair(4, 4, 100, repeats, steps, rng)
     per_robot = _batched(BATCH_ROBOTS, 6, 6, 100, repeats, 20 if quick else 100, rng)
+    serial = _batched(BATCH_ROBOTS, 6, 6, 100, repeats, 20 if quick else 100, rng, False)
     return {
         "update_us": round(upd * us, 3),
         "refit_us": round(ref * us, 3),
@@ -178,6 +181,8 @@ def bench_learner(repeats: int = 7, quick: bool = False) -> dict:
         "biped_speedup": round(ref_b / upd_b, 2),
         "batched_per_robot_us": round(per_robot * us, 4),
         "batched_speedup": round(upd / per_robot, 2),
+        "batched_serial_per_robot_us": round(serial * us, 4),
+        "batched_serial_speedup": round(upd / serial, 2),
         "batched_memory": batched_memory_bound(per_robot * us, upd * us),
         "backend": SlidingWindowRidge(1, 1, window=2).resolved_backend,
     }
