@@ -70,3 +70,23 @@ def test_misuse_raises():
         FiniteDifferenceAccel(2, 1e-3, cutoff_hz=600.0)  # above Nyquist
     with pytest.raises(ShapeError):
         FiniteDifferenceAccel(2, 1e-3).update([1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize("cutoff_hz", [None, 30.0])
+def test_compiled_and_numpy_differences_are_identical(cutoff_hz):
+    """The compiled update is the numpy reference bit for bit, gaps and refusals included."""
+    rng = np.random.default_rng(4)
+    fast = FiniteDifferenceAccel(3, DT, cutoff_hz=cutoff_hz, backend="numba")
+    reference = FiniteDifferenceAccel(3, DT, cutoff_hz=cutoff_hz, backend="numpy")
+    for t in range(300):
+        v = rng.normal(0, 1, 3)
+        if t % 37 == 5:
+            v[1] = np.nan  # refused: the next difference spans the gap
+        a, b = fast.update(v), reference.update(v)
+        assert (a is None) == (b is None)
+        if a is not None:
+            np.testing.assert_array_equal(a, b)
+        if t == 150:
+            fast.reset()
+            reference.reset()
+    assert fast.n_rejected == reference.n_rejected > 0

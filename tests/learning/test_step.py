@@ -8,7 +8,12 @@ import pytest
 from resadapt.errors import ConfigError, ShapeError
 from resadapt.learning import RecursiveLeastSquares, SlidingWindowRidge
 from resadapt.learning.robust import ClippedLabels
-from resadapt.learning.step import MovingAverage, ResidualStep, SymmetricGainCheck
+from resadapt.learning.step import (
+    HurwitzGainCheck,
+    MovingAverage,
+    ResidualStep,
+    SymmetricGainCheck,
+)
 
 M, D = 3, 2
 BACKENDS = ("numba", "numpy")
@@ -26,16 +31,23 @@ def make(backend="numba", window=20, **kw):
     return ResidualStep(learner, M, D, backend=backend, **kw)
 
 
-def run_loop(step, rng, a_bar, b_bar, a_true, b_true, n, ydd_of=None):
-    """n control steps on a plant with constant true terms; returns the last (a, b)."""
+def run_loop(step, rng, a_bar, b_bar, a_true, b_true, n, ydd_of=None, use_update=False):
+    """n control steps on a plant with constant true terms; returns the last (a, b).
+
+    ``use_update``: one ``update`` call per step instead of ``learn`` then ``correct``."""
     ydd_of = ydd_of or (lambda u: a_true @ u + b_true)
     ydd = None
     for _ in range(n):
-        step.learn(ydd)
-        a, b = step.correct(a_bar, b_bar)
+        if use_update:
+            a, b = step.update(ydd, a_bar, b_bar)
+        else:
+            step.learn(ydd)
+            a, b = step.correct(a_bar, b_bar)
         u = rng.normal(0, 1, M)
         step.hold(u)
         ydd = ydd_of(u)
+    if use_update:
+        return step.update(ydd, a_bar, b_bar)
     step.learn(ydd)
     return step.correct(a_bar, b_bar)
 
@@ -299,14 +311,6 @@ def test_moving_average():
         np.testing.assert_allclose(avg.push(x), xs[max(0, i - 2):i + 1].mean(axis=0))
 
 
-def test_settings_layout_matches_the_kernels():
-    from resadapt.learning import _step_kernels as k
-    from resadapt.learning import step as s
-
-    assert (s._P_ROWS, s._P_ALPHA, s._P_HAVE_FILTER, s._P_RATIO, s._P_CHECK, s._P_SIZE) == (
-        k.P_ROWS, k.P_ALPHA, k.P_HAVE_FILTER, k.P_RATIO, k.P_CHECK, k.P_SIZE)
-
-
 def test_fused_and_generic_learning_agree():
     """A compiled window is labelled and advanced in one kernel; a wrapped one generically."""
     rng_a, rng_b = np.random.default_rng(12), np.random.default_rng(12)
@@ -314,8 +318,64 @@ def test_fused_and_generic_learning_agree():
     fused = make("numba", window=15, filter_alpha=0.7)
     generic = ResidualStep(ClippedLabels(SlidingWindowRidge(M, D, window=15, ridge=1e-9),
                                          clip=1e9), M, D, filter_alpha=0.7)
-    assert fused._fused_learn is not None and generic._fused_learn is None
-    a1, b1 = run_loop(fused, rng_a, *terms, 40)
-    a2, b2 = run_loop(generic, rng_b, *terms, 40)
+    assert fused._fused is not None and generic._fused is None
+    a1, b1 = run_loop(fused, rng_a, *terms, 40, use_update=True)
+    a2, b2 = run_loop(generic, rng_b, *terms, 40, use_update=True)
     np.testing.assert_allclose(a1, a2, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(b1, b2, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("check", [None, "symmetric", "hurwitz", "custom"])
+@pytest.mark.parametrize("filter_alpha", [1.0, 0.6])
+def test_update_is_learn_then_correct(check, filter_alpha):
+    """The one-call update (fused for a compiled window) equals learn + correct, step by step,
+    including skipped, dropped and refused samples and gain-check fallbacks."""
+    d = m = 4
+    checks = {None: lambda: None, "symmetric": lambda: SymmetricGainCheck(0.5),
+              "hurwitz": lambda: HurwitzGainCheck(0.5),
+              "custom": lambda: (lambda a0, a: bool(np.abs(a - a0).max() < 1.0))}
+    steps = [ResidualStep(SlidingWindowRidge(m, d, window=12, ridge=1e-6), m, d,
+                          gain_check=checks[check](), filter_alpha=filter_alpha)
+             for _ in range(2)]
+    rng = np.random.default_rng(14)
+    a_res = 2.0 * rng.normal(0, 1, (d, m))
+    ydd = None
+    for t in range(120):
+        a_bar = np.eye(d) + 0.2 * rng.normal(0, 1, (d, m))
+        b_bar = rng.normal(0, 1, d)
+        fresh, usable = t % 17 != 5, t % 23 != 7
+        if t == 60:
+            ydd = ydd.copy()
+            ydd[1] = np.nan  # refused
+        a1, b1 = steps[0].update(ydd, a_bar, b_bar, fresh, usable)
+        steps[1].learn(ydd, fresh, usable)
+        a2, b2 = steps[1].correct(a_bar, b_bar)
+        np.testing.assert_allclose(a1, a2, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(b1, b2, rtol=1e-12, atol=1e-12)
+        assert steps[0].fallback == steps[1].fallback
+        assert steps[0].learned_now == steps[1].learned_now
+        u = rng.normal(0, 2, m)
+        for s in steps:
+            s.hold(u)
+        ydd = (a_bar + a_res) @ u + b_bar + 0.3
+    counts = [(s.learned, s.refused, s.skipped, s.fallbacks) for s in steps]
+    assert counts[0] == counts[1]
+    assert counts[0][1] == 1 and counts[0][2] > 0
+    if check is not None:
+        assert counts[0][3] > 0  # the checks were exercised
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_hurwitz_gain_check_is_the_eigenvalue_test(backend):
+    rng = np.random.default_rng(15)
+    agree = 0
+    for n in (4, 4, 4, 3, 6):
+        for _ in range(100):
+            a_bar = rng.normal(0, 1, (n, n)) + 2 * np.eye(n)
+            a = a_bar @ (np.eye(n) + rng.normal(0, 0.6, (n, n)))
+            r = rng.uniform(-0.3, 0.3)
+            expected = np.linalg.eigvals(np.linalg.solve(a_bar, a)).real.min() > r
+            assert HurwitzGainCheck(r, backend=backend)(a_bar, a) == expected
+            agree += expected
+    assert 50 < agree < 450
+    assert not HurwitzGainCheck(0.0, backend=backend)(np.zeros((4, 4)), np.eye(4))

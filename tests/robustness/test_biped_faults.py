@@ -26,26 +26,26 @@ def _spy_on_faulty_run(duration_s: float, seed: int = 0):
 
     def hook(robot):
         step = robot.residual
-        read, learn, touchdown = robot.sensors.read, step.learn, robot._touchdown
+        read, update, touchdown = robot.sensors.read, step.update, robot._touchdown
 
         def spy_read(data):
             fresh.append(read(data))
             return fresh[-1]
 
-        def spy_learn(ydd, fresh_reading=True, usable=True):
+        def spy_update(ydd, a_bar, b_bar, fresh_reading=True, usable=True):
             u = step.u_held.copy()
-            ok = learn(ydd, fresh_reading, usable)
-            if ok:
+            out = update(ydd, a_bar, b_bar, fresh_reading, usable)
+            if step.learned_now:
                 sample = (u, np.array(ydd), step.covariate.copy(), step.label.copy())
                 learned.append((len(fresh) - 1, sample))
-            return ok
+            return out
 
         def spy_touchdown(q):
             touchdowns.append(len(fresh) - 1)
             return touchdown(q)
 
         robot.sensors.read = spy_read
-        robot.residual.learn = spy_learn
+        robot.residual.update = spy_update
         robot._touchdown = spy_touchdown
 
     out = execute(RunRequest("biped", "residual", "mass2x", FAULTS, duration_s, seed=seed),

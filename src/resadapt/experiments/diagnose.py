@@ -52,9 +52,9 @@ class ResidualRecorder:
     """Records a :class:`~resadapt.learning.step.ResidualStep`'s internals, one row per control
     step (see module), for up to ``capacity`` steps.
 
-    :meth:`attach` taps the step's ``learn`` and ``correct`` (instance attributes, as the
-    profiler does: the calls and their results are unchanged); call :meth:`end_step` after
-    every control step and :meth:`arrays` at the end.
+    :meth:`attach` taps the step's per-step calls (instance attributes, as the profiler does:
+    the calls and their results are unchanged); call :meth:`end_step` after every control
+    step and :meth:`arrays` at the end.
     """
 
     def __init__(self, step, capacity: int):
@@ -74,42 +74,71 @@ class ResidualRecorder:
             "a_res_norm": np.full(n, np.nan), "b_res_norm": np.full(n, np.nan),
             "u_held": np.full((n, m), np.nan),
         }
+        self._scale = np.asarray(step.input_scale, dtype=float)
         self.n = 0
 
     def attach(self) -> None:
-        """Tap ``step.learn`` and ``step.correct`` so this step's row sees their arguments."""
-        step, data, r = self.step, self._data, self.learned_rows
-        learn, correct = step.learn, step.correct
-        scale = np.asarray(step.input_scale, dtype=float)
+        """Tap the step's per-step calls (``update``, ``learn``, ``correct``, whichever the
+        controller uses) so this step's row sees their arguments; a tapped call made inside
+        another (``update`` learning and correcting) is seen once, by the outer one."""
+        step = self.step
+        inside = [False]
 
-        def tapped_learn(ydd, *args, **kwargs):
-            i = self.n
-            if i >= self.capacity:
-                return learn(ydd, *args, **kwargs)
-            if ydd is not None:
-                values = np.asarray(ydd, dtype=float).ravel()[: self.n_outputs]
-                data["ydd"][i, : values.size] = values
-            a_prior, b_prior = step.a_res(), step.b_res()
-            refused, skipped = step.refused, step.skipped
-            ok = learn(ydd, *args, **kwargs)
-            data["refused"][i] = step.refused > refused
-            data["skipped"][i] = step.skipped > skipped
-            if ok:
-                data["learned"][i] = True
-                data["label"][i] = step.label
-                data["covariate"][i] = step.covariate
-                data["prediction"][i] = a_prior[:r] @ (step.covariate / scale) + b_prior[:r]
-            return ok
+        def tap(name: str, before, after) -> None:
+            fn = getattr(step, name)
 
-        def tapped_correct(a_bar, b_bar):
-            i = self.n
-            if i < self.capacity:
-                data["a_bar"][i] = a_bar
-                data["b_bar"][i] = b_bar
-            return correct(a_bar, b_bar)
+            def tapped(*args, **kwargs):
+                if inside[0] or self.n >= self.capacity:
+                    return fn(*args, **kwargs)
+                state = before(*args, **kwargs)
+                inside[0] = True
+                try:
+                    result = fn(*args, **kwargs)
+                finally:
+                    inside[0] = False
+                after(state)
+                return result
 
-        step.learn = tapped_learn
-        step.correct = tapped_correct
+            setattr(step, name, tapped)
+
+        def before_learn(ydd, *_args, **_kwargs):
+            return self._before_learning(ydd)
+
+        def before_correct(a_bar, b_bar, *_args, **_kwargs):
+            self._see_model(a_bar, b_bar)
+
+        def before_update(ydd, a_bar, b_bar, *_args, **_kwargs):
+            self._see_model(a_bar, b_bar)
+            return self._before_learning(ydd)
+
+        tap("learn", before_learn, self._after_learning)
+        tap("correct", before_correct, lambda _state: None)
+        if callable(getattr(step, "update", None)):
+            tap("update", before_update, self._after_learning)
+
+    def _see_model(self, a_bar, b_bar) -> None:
+        self._data["a_bar"][self.n] = a_bar
+        self._data["b_bar"][self.n] = b_bar
+
+    def _before_learning(self, ydd):
+        """Note ``ydd``; the parameters and counters before the step learns (its prior)."""
+        step = self.step
+        if ydd is not None:
+            values = np.asarray(ydd, dtype=float).ravel()[: self.n_outputs]
+            self._data["ydd"][self.n, : values.size] = values
+        return step.a_res(), step.b_res(), step.learned, step.refused, step.skipped
+
+    def _after_learning(self, prior) -> None:
+        step, data, i, r = self.step, self._data, self.n, self.learned_rows
+        a_prior, b_prior, learned, refused, skipped = prior
+        data["refused"][i] = step.refused > refused
+        data["skipped"][i] = step.skipped > skipped
+        if step.learned > learned:
+            data["learned"][i] = True
+            data["label"][i] = step.label
+            data["covariate"][i] = step.covariate
+            data["prediction"][i] = (a_prior[:r] @ (step.covariate / self._scale)
+                                     + b_prior[:r])
 
     def end_step(self) -> None:
         """Close this control step's row: the correction it used, its fallback, its input."""

@@ -1,9 +1,11 @@
 """Compiled hot path of :class:`resadapt.learning.step.ResidualStep` (numba).
 
-A kernel call from Python costs about 0.3 us of dispatch plus ~0.05 us per array argument, and
-more per Python scalar, so each control-step call is one kernel and the step's small settings
-travel in one float array ``p`` (layout ``P_*`` below). Each function has a pure-numpy twin in
-:mod:`resadapt.learning.step` (``_np_*``), the reference the tests hold these to.
+A kernel call from Python costs about 0.3 us of dispatch plus ~0.05 us per array argument (more
+per Python scalar), so the step keeps all of its small arrays in one float vector ``ws`` (layout
+:func:`resadapt.learning.step.workspace_layout`) and a control step is one call:
+:func:`update_kernel` labels the held sample, advances a compiled sliding window on its flat
+state, forms the corrected model and applies the gain check. The separate kernels below serve
+the other learners and custom gain checks. Each has a pure-numpy twin in ``step.py``.
 """
 
 from __future__ import annotations
@@ -15,17 +17,37 @@ import numba
 import numpy as np
 
 from resadapt.learning._kernels import window_step
-
-# layout of the settings array p
-P_ROWS = 0  # learned rows r (the first r of the model's d)
-P_ALPHA = 1  # sample low-pass gain per sample (1: none)
-P_HAVE_FILTER = 2  # 1 once the low-pass holds a sample (0: the next sample restarts it)
-P_RATIO = 3  # symmetric gain check's min ratio (-inf: off)
-P_CHECK = 4  # 1: symmetric gain check fused into correct_model; 0: none here
-P_SIZE = 5
+from resadapt.learning._layout import O_B, O_W
+from resadapt.learning.step import (
+    CHECK_HURWITZ,
+    CHECK_NONE,
+    CHECK_SYMMETRIC,
+    EV_FRESH,
+    EV_HAVE_YDD,
+    EV_HELD,
+    EV_USABLE,
+    P_ALPHA,
+    P_CHECK,
+    P_EVENT,
+    P_FALLBACK_NOW,
+    P_FALLBACKS,
+    P_HAVE_FILTER,
+    P_HAVE_HELD,
+    P_LEARNED,
+    P_LEARNED_NOW,
+    P_PARITY,
+    P_PREV_FRESH,
+    P_RATIO,
+    P_REFUSED,
+    P_ROWS,
+    P_SKIPPED,
+    workspace_layout,
+)
 
 _OPTS = {"cache": True, "error_model": "numpy"}
 
+
+# ------------------------------------------------------------------------------ the pieces
 
 @numba.njit(**_OPTS)
 def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
@@ -40,11 +62,10 @@ def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
     m = u_held.shape[0]
     label = np.empty(rows)
     u = np.empty(m)
+    # np.dot rounds as numpy's a @ u does (BLAS), so results do not depend on the backend
+    pred = np.dot(np.ascontiguousarray(a_held[:rows]), np.ascontiguousarray(u_held))
     for i in range(rows):
-        dot = 0.0
-        for j in range(m):
-            dot += a_held[i, j] * u_held[j]
-        acc = (ydd[i] - dot) - b_held[i]
+        acc = (ydd[i] - pred[i]) - b_held[i]
         if not math.isfinite(acc):
             return False
         label[i] = acc
@@ -66,29 +87,13 @@ def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
     return True
 
 
-@functools.cache
-def window_learn_kernel(m: int, r: int):
-    """``learn(ydd, a_held, b_held, u_held, scale, p, out_u, out_label, f, s) -> int``: the
-    label of :func:`label_sample` and the sliding-window step on the learner's flat state
-    (f, s) in one call: 1 learned, 0 refused (non-finite), -1 wrong sizes. Sizes m, r are
-    compile-time constants, as in the learner's own kernel."""
-    m, r = int(m), int(r)
-
-    def learn(ydd, a_held, b_held, u_held, scale, p, out_u, out_label, f, s):
-        if not label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
-            return 0
-        return window_step(out_u, out_label, f, s, m, r)
-
-    return numba.njit(**_OPTS)(learn)
-
-
 @numba.njit(**_OPTS)
 def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, keep_a, keep_b):
-    """Corrected model of this step; returns True when the fused gain check failed.
+    """Corrected model of this step; returns True when a built-in gain check failed.
 
     ``out_a = a_bar + weight * scale``, ``out_b = b_bar + bias`` on the first r rows (the
-    nominal terms elsewhere); ``keep_* = a_bar, b_bar`` (the sample being formed). With the
-    symmetric gain check on (``p[P_CHECK]``) and failed, the fallback is applied here too.
+    nominal terms elsewhere); ``keep_* = a_bar, b_bar`` (the sample being formed). A failed
+    built-in check (``p[P_CHECK]``) applies the fallback here too.
     """
     d, m = a_bar.shape
     rows = int(p[P_ROWS])
@@ -102,7 +107,7 @@ def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, ke
         out_b[i] += bias[i]
         for j in range(m):
             out_a[i, j] += weight[i, j] * scale[j]
-    if p[P_CHECK] != 0.0 and not symmetric_gain_passes(keep_a, out_a, p[P_RATIO]):
+    if not gain_passes(int(p[P_CHECK]), keep_a, out_a, p[P_RATIO]):
         fall_back(out_a, keep_a, u_held, rows, out_b)
         return True
     return False
@@ -113,14 +118,28 @@ def fall_back(a, a_bar, u_held, rows, out_b):
     """The gain check failed: ``out_b += (a - a_bar) u_held`` (the corrected model's value at
     the last input), then ``a = a_bar``."""
     d, m = a.shape
+    diff = np.empty((rows, m))
     for i in range(rows):
-        acc = 0.0
         for j in range(m):
-            acc += (a[i, j] - a_bar[i, j]) * u_held[j]
-        out_b[i] += acc
+            diff[i, j] = a[i, j] - a_bar[i, j]
+    offset = np.dot(diff, np.ascontiguousarray(u_held))  # rounds as numpy's (a - a_bar) @ u
+    for i in range(rows):
+        out_b[i] += offset[i]
     for i in range(d):
         for j in range(m):
             a[i, j] = a_bar[i, j]
+
+
+# ------------------------------------------------------------------------------ gain checks
+
+@numba.njit(**_OPTS)
+def gain_passes(kind, a_bar, a, ratio):
+    """The built-in gain check ``kind`` (``CHECK_*``) on the nominal and corrected gains."""
+    if kind == CHECK_SYMMETRIC:
+        return symmetric_gain_passes(a_bar, a, ratio)
+    if kind == CHECK_HURWITZ:
+        return hurwitz_gain_passes(a_bar, a, ratio)
+    return True
 
 
 @numba.njit(**_OPTS)
@@ -155,3 +174,179 @@ def symmetric_gain_passes(a_bar, a, ratio):
                 v -= work[i, k] * work[j, k]
             work[i, j] = v / dj
     return True
+
+
+@numba.njit(**_OPTS)
+def hurwitz_gain_passes(a_bar, a, ratio):
+    """Has every eigenvalue of G = a_bar^-1 a a real part > ``ratio``?  (square, any size)
+
+    M = G - ratio I by Gaussian elimination with partial pivoting on [a_bar | a]. For n = 4
+    without an eigenvalue solver: the roots -(mu - ratio) of det(s I + M) = s^4 + c1 s^3 +
+    c2 s^2 + c3 s + c4 must have negative real parts; the c_k come from the traces of M^1..4
+    by Newton's identities and the quartic is tested by Routh-Hurwitz (all c_k > 0,
+    c1 c2 > c3, c1 c2 c3 > c3^2 + c1^2 c4): ~1 us against ~7 us through the complex
+    eigenvalue solver, which other sizes use. ``ratio = -inf``: True. Non-finite entries or a
+    singular ``a_bar``: False.
+    """
+    if ratio == -np.inf:
+        return True
+    n = a.shape[0]
+    for i in range(n):
+        for j in range(n):
+            if not (math.isfinite(a_bar[i, j]) and math.isfinite(a[i, j])):
+                return False
+    lu = a_bar.copy()
+    m = a.copy()
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(lu[i, k]) > abs(lu[p, k]):
+                p = i
+        if lu[p, k] == 0.0:
+            return False  # singular nominal gain: nothing to compare with
+        if p != k:
+            for j in range(n):
+                lu[k, j], lu[p, j] = lu[p, j], lu[k, j]
+                m[k, j], m[p, j] = m[p, j], m[k, j]
+        for i in range(k + 1, n):
+            f = lu[i, k] / lu[k, k]
+            for j in range(k, n):
+                lu[i, j] -= f * lu[k, j]
+            for j in range(n):
+                m[i, j] -= f * m[k, j]
+    for k in range(n - 1, -1, -1):
+        for j in range(n):
+            acc = m[k, j]
+            for i in range(k + 1, n):
+                acc -= lu[k, i] * m[i, j]
+            m[k, j] = acc / lu[k, k]
+    for i in range(n):
+        m[i, i] -= ratio
+    if n != 4:
+        eig = np.linalg.eigvals(m.astype(np.complex128))
+        for i in range(n):
+            if not eig[i].real > 0.0:
+                return False
+        return True
+    m2 = np.zeros((4, 4))
+    for i in range(4):
+        for j in range(4):
+            acc = 0.0
+            for k in range(4):
+                acc += m[i, k] * m[k, j]
+            m2[i, j] = acc
+    p1 = p2 = p3 = p4 = 0.0
+    for i in range(4):
+        p1 += m[i, i]
+        for j in range(4):
+            p2 += m[i, j] * m[j, i]  # trace(M^2)
+            p3 += m2[i, j] * m[j, i]  # trace(M^3)
+            p4 += m2[i, j] * m2[j, i]  # trace(M^4)
+    c1 = p1
+    c2 = (c1 * p1 - p2) / 2.0
+    c3 = (c2 * p1 - c1 * p2 + p3) / 3.0
+    c4 = (c3 * p1 - c2 * p2 + c1 * p3 - p4) / 4.0
+    return bool(c1 > 0.0 and c2 > 0.0 and c3 > 0.0 and c4 > 0.0 and c1 * c2 > c3
+                and c1 * c2 * c3 > c3 * c3 + c1 * c1 * c4)
+
+
+# ---------------------------------------------------------------------- one call per step
+
+@functools.cache
+def update_kernel(m: int, d: int, r: int):
+    """``update(ydd, a_bar, b_bar, ws, f, s) -> int``: one control step of a ResidualStep whose
+    learner is a compiled ``SlidingWindowRidge`` (flat state f, s), as ``learn`` then
+    ``correct`` do it in Python.
+
+    From the event code ``ws[P_EVENT]`` (fresh reading, usable sample, ydd given): label the
+    held sample with ``ydd`` and learn it, or count it skipped (its difference spans a held
+    reading), or drop it; then the corrected model of (a_bar, b_bar) into the workspace, the
+    built-in gain check and its fallback, a_bar and b_bar kept as the forming sample. Counters
+    and this step's outcome go to the workspace head. Returns 0, or -1 for wrong sizes (then
+    nothing changed). The sizes are compile-time constants, as in the learner's own kernel.
+    """
+    m, d, r = int(m), int(d), int(r)
+    lay = workspace_layout(m, d, r)
+    o_scale, o_u, o_a, o_b = lay["scale"], lay["u_held"], lay["a"], lay["b"]
+    o_cov, o_label = lay["covariate"], lay["label"]
+    o_slot_a, o_slot_b = lay["slot_a"], lay["slot_b"]  # (slot 0, slot 1) offsets
+    dm = d * m
+
+    def update(ydd, a_bar, b_bar, ws, f, s):
+        if (ydd.shape[0] < r or a_bar.shape[0] != d or a_bar.shape[1] != m
+                or b_bar.shape[0] != d):
+            return -1
+        event = int(ws[P_EVENT])
+        if (event & EV_HELD) != 0:  # hold() since the last step: the formed sample is held
+            ws[P_PARITY] = 1.0 - ws[P_PARITY]
+            ws[P_HAVE_HELD] = 1.0
+        fresh = (event & EV_FRESH) != 0
+        spans_held = not (fresh and ws[P_PREV_FRESH] != 0.0)
+        ws[P_PREV_FRESH] = 1.0 if fresh else 0.0
+        ws[P_LEARNED_NOW] = 0.0
+        held = int(ws[P_PARITY])
+        form = 1 - held
+        oha, ohb = o_slot_a[held], o_slot_b[held]
+        ofa, ofb = o_slot_a[form], o_slot_b[form]
+        if ws[P_HAVE_HELD] != 0.0 and (event & EV_USABLE) != 0:
+            if spans_held:
+                ws[P_SKIPPED] += 1.0
+            elif (event & EV_HAVE_YDD) != 0:
+                alpha = ws[P_ALPHA]
+                finite = True
+                label = np.empty(r)
+                cov = np.empty(m)
+                pred = np.dot(ws[oha:oha + r * m].reshape((r, m)), ws[o_u:o_u + m])
+                for i in range(r):
+                    acc = (ydd[i] - pred[i]) - ws[ohb + i]
+                    if not math.isfinite(acc):
+                        finite = False
+                    label[i] = acc
+                for j in range(m):
+                    cov[j] = ws[o_u + j] * ws[o_scale + j]
+                    if not math.isfinite(cov[j]):
+                        finite = False
+                ok = 0
+                if finite:
+                    filt = alpha < 1.0 and ws[P_HAVE_FILTER] != 0.0
+                    for i in range(r):
+                        if filt:
+                            ws[o_label + i] += alpha * (label[i] - ws[o_label + i])
+                        else:
+                            ws[o_label + i] = label[i]
+                    for j in range(m):
+                        if filt:
+                            ws[o_cov + j] += alpha * (cov[j] - ws[o_cov + j])
+                        else:
+                            ws[o_cov + j] = cov[j]
+                    ws[P_HAVE_FILTER] = 1.0
+                    ok = window_step(ws[o_cov:o_cov + m], ws[o_label:o_label + r], f, s, m, r)
+                if ok > 0:
+                    ws[P_LEARNED] += 1.0
+                    ws[P_LEARNED_NOW] = 1.0
+                else:
+                    ws[P_REFUSED] += 1.0
+        # corrected model; the forming sample keeps a_bar, b_bar
+        ow, ob = s[O_W], s[O_B]
+        for i in range(d):
+            ws[ofb + i] = b_bar[i]
+            ws[o_b + i] = b_bar[i]
+            for j in range(m):
+                ws[ofa + i * m + j] = a_bar[i, j]
+                ws[o_a + i * m + j] = a_bar[i, j]
+        for i in range(r):
+            ws[o_b + i] += f[ob + i]
+            for j in range(m):
+                ws[o_a + i * m + j] += f[ow + i * m + j] * ws[o_scale + j]
+        ws[P_FALLBACK_NOW] = 0.0
+        kind = int(ws[P_CHECK])
+        if kind != CHECK_NONE:
+            a_out = ws[o_a:o_a + dm].reshape((d, m))
+            a_keep = ws[ofa:ofa + dm].reshape((d, m))
+            if not gain_passes(kind, a_keep, a_out, ws[P_RATIO]):
+                fall_back(a_out, a_keep, ws[o_u:o_u + m], r, ws[o_b:o_b + d])
+                ws[P_FALLBACK_NOW] = 1.0
+                ws[P_FALLBACKS] += 1.0
+        return 0
+
+    return numba.njit(**_OPTS)(update)

@@ -7,7 +7,10 @@ import math
 import numpy as np
 
 from resadapt.errors import ConfigError
-from resadapt.learning._common import as_vector, positive_float, positive_int
+from resadapt.learning._common import as_vector, load_kernels, positive_float, positive_int
+
+# the state vector: previous velocity held, steps since it, estimate exists, refusals
+_HAVE_LAST, _GAP, _HAVE_EST, _REJECTED, _STATE_LEN = range(5)
 
 
 class FiniteDifferenceAccel:
@@ -25,10 +28,11 @@ class FiniteDifferenceAccel:
     valid sample is differenced against the last valid one over the longer interval.
     """
 
-    def __init__(self, n: int, dt: float, cutoff_hz: float | None = None):
+    def __init__(self, n: int, dt: float, cutoff_hz: float | None = None, backend: str = "auto"):
         self.n = n
         self.dt = dt
         self.cutoff_hz = cutoff_hz
+        self.backend = backend
         self._n = positive_int("n", n)
         self._dt = positive_float("dt", dt)
         if cutoff_hz is not None:
@@ -41,45 +45,112 @@ class FiniteDifferenceAccel:
             self._tau = 1.0 / (2.0 * math.pi * fc)
         else:
             self._tau = None
+        # -1: no low-pass (the kernels' encoding of tau = None)
+        self._params = np.array([self._dt, -1.0 if self._tau is None else self._tau])
+        self._state = np.zeros(_STATE_LEN)
+        self._last = np.zeros(self._n)
+        self._estimate = np.zeros(self._n)
+        kernels = load_kernels(backend)
+        self._kernel = _np_difference if kernels is None else _compiled_difference()
         self.reset()
 
     def update(self, velocity) -> np.ndarray | None:
         """Feed the velocity of this step; the acceleration estimate (n,) or None (see class)."""
-        v = as_vector(velocity, self._n, "velocity")
-        if not np.isfinite(v).all():
-            self.n_rejected += 1
-            self._gap += 1
-            return None
-        if self._last is None:
-            self._last = v.copy()
-            self._gap = 0
-            return None
-        h = self._dt * (self._gap + 1)
-        raw = (v - self._last) / h
-        self._last[:] = v
-        self._gap = 0
-        if self._tau is None or self._estimate is None:
-            self._estimate = raw
-        else:
-            self._estimate = self._estimate + (h / (h + self._tau)) * (raw - self._estimate)
-        return self._estimate.copy()
+        v = velocity
+        if v.__class__ is not np.ndarray or v.dtype != np.float64 or v.shape != (self._n,):
+            v = as_vector(velocity, self._n, "velocity")
+        if self._kernel(v, self._state, self._last, self._estimate, self._params):
+            return self._estimate.copy()
+        return None
 
     @property
     def ready(self) -> bool:
         """True once an estimate exists (from the second valid sample on)."""
-        return self._estimate is not None
+        return bool(self._state[_HAVE_EST])
 
     @property
     def value(self) -> np.ndarray | None:
         """The latest estimate (a copy), or None."""
-        return None if self._estimate is None else self._estimate.copy()
+        return self._estimate.copy() if self.ready else None
+
+    @property
+    def n_rejected(self) -> int:
+        """Velocities refused as non-finite since construction or ``reset``."""
+        return int(self._state[_REJECTED])
 
     def reset(self) -> None:
         """Forget the previous velocity and the estimate."""
-        self._last: np.ndarray | None = None
-        self._estimate: np.ndarray | None = None
-        self._gap = 0
-        self.n_rejected = 0
+        self._state[:] = 0.0
+        self._last[:] = 0.0
+        self._estimate[:] = 0.0
 
     def __repr__(self) -> str:
-        return f"FiniteDifferenceAccel(n={self.n!r}, dt={self.dt!r}, cutoff_hz={self.cutoff_hz!r})"
+        return (f"FiniteDifferenceAccel(n={self.n!r}, dt={self.dt!r}, "
+                f"cutoff_hz={self.cutoff_hz!r}, backend={self.backend!r})")
+
+
+def _np_difference(v, state, last, estimate, params) -> bool:
+    """One update of the difference (see the class) on its state; True if an estimate exists
+    after it. The compiled twin below does the same in one call."""
+    if not np.isfinite(v).all():
+        state[_REJECTED] += 1
+        state[_GAP] += 1
+        return False
+    if not state[_HAVE_LAST]:
+        last[:] = v
+        state[_HAVE_LAST] = 1.0
+        state[_GAP] = 0.0
+        return False
+    h = params[0] * (state[_GAP] + 1)
+    raw = (v - last) / h
+    last[:] = v
+    state[_GAP] = 0.0
+    tau = params[1]
+    if tau < 0 or not state[_HAVE_EST]:
+        estimate[:] = raw
+    else:
+        estimate[:] = estimate + (h / (h + tau)) * (raw - estimate)
+    state[_HAVE_EST] = 1.0
+    return True
+
+
+_COMPILED = None
+
+
+def _compiled_difference():
+    """The numba twin of :func:`_np_difference` (compiled on first use, cached on disk)."""
+    global _COMPILED
+    if _COMPILED is None:
+        import numba
+
+        @numba.njit(cache=True)
+        def difference(v, state, last, estimate, params):
+            n = v.shape[0]
+            for i in range(n):
+                if not np.isfinite(v[i]):
+                    state[_REJECTED] += 1
+                    state[_GAP] += 1
+                    return False
+            if state[_HAVE_LAST] == 0.0:
+                for i in range(n):
+                    last[i] = v[i]
+                state[_HAVE_LAST] = 1.0
+                state[_GAP] = 0.0
+                return False
+            h = params[0] * (state[_GAP] + 1)
+            tau = params[1]
+            filt = tau >= 0 and state[_HAVE_EST] != 0.0
+            gain = h / (h + tau) if filt else 1.0
+            for i in range(n):
+                raw = (v[i] - last[i]) / h
+                last[i] = v[i]
+                if filt:
+                    estimate[i] = estimate[i] + gain * (raw - estimate[i])
+                else:
+                    estimate[i] = raw
+            state[_GAP] = 0.0
+            state[_HAVE_EST] = 1.0
+            return True
+
+        _COMPILED = difference
+    return _COMPILED

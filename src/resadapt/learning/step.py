@@ -24,12 +24,48 @@ from resadapt.errors import ConfigError, ShapeError
 from resadapt.learning._common import as_array, as_vector, load_kernels, positive_int
 from resadapt.learning.window import SlidingWindowRidge
 
-# layout of the kernels' settings array (mirrors _step_kernels.P_*, which needs numba)
-_P_ROWS, _P_ALPHA, _P_HAVE_FILTER, _P_RATIO, _P_CHECK, _P_SIZE = 0, 1, 2, 3, 4, 5
-
-__all__ = ["GainCheck", "MovingAverage", "ResidualStep", "SymmetricGainCheck"]
+__all__ = ["GainCheck", "HurwitzGainCheck", "MovingAverage", "ResidualStep",
+           "SymmetricGainCheck", "workspace_layout"]
 
 GainCheck = Callable[[np.ndarray, np.ndarray], bool]
+
+# The head of the step's workspace: settings, flags and counters, read and written by the
+# kernels (floats: one array crosses into compiled code, not a dozen Python scalars).
+(P_ROWS,  # learned rows r (the first r of the model's d)
+ P_ALPHA,  # sample low-pass gain per sample (1: none)
+ P_HAVE_FILTER,  # 1 once the low-pass holds a sample (0: the next sample restarts it)
+ P_RATIO,  # the built-in gain check's min ratio
+ P_CHECK,  # which built-in gain check (CHECK_*)
+ P_PARITY,  # which of the two sample slots holds the held sample
+ P_HAVE_HELD,  # 1 once a sample is held
+ P_PREV_FRESH,  # the last step's reading was fresh
+ P_EVENT,  # this update's inputs: EV_FRESH | EV_USABLE | EV_HAVE_YDD
+ P_LEARNED, P_REFUSED, P_SKIPPED, P_FALLBACKS,  # the counters
+ P_LEARNED_NOW, P_FALLBACK_NOW,  # this step's outcome
+ P_SIZE) = range(16)
+CHECK_NONE, CHECK_SYMMETRIC, CHECK_HURWITZ = 0, 1, 2
+EV_FRESH, EV_USABLE, EV_HAVE_YDD, EV_HELD = 1, 2, 4, 8
+# the event code of update(ydd, ..., fresh, usable) after hold() or not,
+# indexed [fresh][usable][have ydd][held since the last step]
+_EVENTS = [[[[float(f * EV_FRESH + u * EV_USABLE + y * EV_HAVE_YDD + h * EV_HELD)
+              for h in (0, 1)] for y in (0, 1)] for u in (0, 1)] for f in (0, 1)]
+
+
+def workspace_layout(m: int, d: int, r: int) -> dict:
+    """Offsets of the blocks of a ResidualStep's float workspace (m inputs, d rows, r learned):
+    settings head, input scale, held input, two (a_bar, b_bar) sample slots, the corrected
+    (a, b), the last covariate and label; ``size`` is the total length."""
+    o = P_SIZE
+    lay = {}
+    for name, size in (("scale", m), ("u_held", m), ("slot0_a", d * m), ("slot0_b", d),
+                       ("slot1_a", d * m), ("slot1_b", d), ("a", d * m), ("b", d),
+                       ("covariate", m), ("label", r)):
+        lay[name] = o
+        o += size
+    lay["slot_a"] = (lay["slot0_a"], lay["slot1_a"])
+    lay["slot_b"] = (lay["slot0_b"], lay["slot1_b"])
+    lay["size"] = o
+    return lay
 
 
 class SymmetricGainCheck:
@@ -42,6 +78,8 @@ class SymmetricGainCheck:
     so the test does not depend on the rows' units. ``min_ratio = -inf`` turns it off.
     """
 
+    kind = CHECK_SYMMETRIC
+
     def __init__(self, min_ratio: float = 0.0, backend: str = "auto"):
         self.min_ratio = float(min_ratio)
         self.backend = backend
@@ -53,7 +91,26 @@ class SymmetricGainCheck:
         return bool(self._passes(a_bar, a, self.min_ratio))
 
     def __repr__(self) -> str:
-        return f"SymmetricGainCheck(min_ratio={self.min_ratio!r}, backend={self.backend!r})"
+        return f"{type(self).__name__}(min_ratio={self.min_ratio!r}, backend={self.backend!r})"
+
+
+class HurwitzGainCheck(SymmetricGainCheck):
+    """Passes when every eigenvalue of ``G = a_bar^-1 a`` has real part > ``min_ratio``.
+
+    For nominal gains that are not symmetric (RABBIT's L_g L_f y): relative to the nominal
+    gain, G is I where the residual adds nothing and 1/s along an input direction that is s
+    times heavier or weaker; an eigenvalue near or below 0 means a window the inputs did not
+    excite, and an input pushed the wrong way. 4 x 4 gains are decided without an eigenvalue
+    solver (Routh-Hurwitz on det(s I + G - r I)); other sizes use one. ``-inf`` turns it off.
+    """
+
+    kind = CHECK_HURWITZ
+
+    def __init__(self, min_ratio: float = 0.0, backend: str = "auto"):
+        super().__init__(min_ratio, backend)
+        kernels = _load_step_kernels(backend)
+        self._passes = (_np_hurwitz_gain_passes if kernels is None
+                        else kernels.hurwitz_gain_passes)
 
 
 class MovingAverage:
@@ -139,46 +196,55 @@ class ResidualStep:
             raise ConfigError(f"learned_rows must be <= n_outputs ({d}), got {learned_rows!r}")
         if not (0.0 < float(filter_alpha) <= 1.0):
             raise ConfigError(f"filter_alpha must be in (0, 1], got {filter_alpha!r}")
-        self._alpha = float(filter_alpha)
-        self._scale = (np.ones(m) if input_scale is None
-                       else as_vector(np.array(input_scale, dtype=float), m, "input_scale").copy())
-        self.input_scale = self._scale.copy()
-        if not np.all(np.isfinite(self._scale)) or np.any(self._scale == 0.0):
+        scale = (np.ones(m) if input_scale is None
+                 else as_vector(np.array(input_scale, dtype=float), m, "input_scale"))
+        if not np.all(np.isfinite(scale)) or np.any(scale == 0.0):
             raise ConfigError(f"input_scale must be finite and non-zero, got {input_scale!r}")
+        n_avg = positive_int("label_average", label_average)
         self._kernels = _load_step_kernels(backend)
         k = self._kernels
         if k is None:
             self._k_label, self._k_correct = _np_label_sample, _np_correct_model
         else:
             self._k_label, self._k_correct = k.label_sample, k.correct_model
-        # the small settings the kernels read, in one array (see _step_kernels.P_*)
-        self._p = np.zeros(_P_SIZE)
-        self._p[_P_ROWS] = r
-        self._p[_P_ALPHA] = self._alpha
-        self._p[_P_RATIO] = -np.inf
-        if isinstance(gain_check, SymmetricGainCheck):  # fused into the correct kernel
-            self._p[_P_CHECK] = 1.0
-            self._p[_P_RATIO] = gain_check.min_ratio
-            self._external_check = None
-        else:
-            self._external_check = gain_check
-        n_avg = positive_int("label_average", label_average)
+
+        # one float workspace for every small array, so a kernel call passes it once
+        lay = self._layout = workspace_layout(m, d, r)
+        ws = self._ws = np.zeros(lay["size"])
+        self._p = ws[:P_SIZE]
+        ws[P_ROWS] = r
+        ws[P_ALPHA] = float(filter_alpha)
+        ws[P_RATIO] = -np.inf
+        ws[P_PREV_FRESH] = 1.0
+        self._external_check = None
+        if gain_check is not None:
+            kind = getattr(gain_check, "kind", None)
+            if kind in (CHECK_SYMMETRIC, CHECK_HURWITZ):  # built in: fused into the kernels
+                ws[P_CHECK] = kind
+                ws[P_RATIO] = gain_check.min_ratio
+            else:
+                self._external_check = gain_check
+
+        def block(name, shape):
+            o = lay[name]
+            return ws[o:o + int(np.prod(shape))].reshape(shape)
+
+        self._scale = block("scale", (m,))
+        self._scale[:] = scale
+        self.input_scale = self._scale.copy()  # the learner's units of u: covariate = u * this
+        self.u_held = block("u_held", (m,))  # the input applied at the last step
+        self._slots = ((block("slot0_a", (d, m)), block("slot0_b", (d,))),
+                       (block("slot1_a", (d, m)), block("slot1_b", (d,))))
+        self.a = block("a", (d, m))  # the model this step (returned by correct / update)
+        self.b = block("b", (d,))
+        self.covariate = block("covariate", (m,))  # the last sample given to the learner
+        self.label = block("label", (r,))
         self._avg_u = MovingAverage(m, n_avg) if n_avg > 1 else None
         self._avg_pred = MovingAverage(d, n_avg) if n_avg > 1 else None
         self._pred = np.zeros(d)
-        # the model this step (returned by correct) and the sample being formed / held
-        self.a = np.zeros((d, m))
-        self.b = np.zeros(d)
-        self._forming = (np.zeros((d, m)), np.zeros(d))
-        self._held = (np.zeros((d, m)), np.zeros(d))
-        self.u_held = np.zeros(m)  # the input applied at the last step (physical units)
-        self._have_held = False
-        self._prev_fresh = True
-        self.covariate = np.zeros(m)  # the last sample given to the learner (learner units)
-        self.label = np.zeros(r)
-        self.fallback = False  # this step's corrected gain failed the gain check
+        self._no_ydd = np.zeros(d)
+        self._pending = 0  # 1 after hold(): the forming sample becomes the held one
         self.set_learner(learner)
-        self._zero_counters()
 
     # -- the learner ---------------------------------------------------------------------------
     def set_learner(self, learner) -> None:
@@ -190,11 +256,12 @@ class ResidualStep:
         self.learner = learner
         views = getattr(learner, "parameter_views", None)
         self._views = views() if callable(views) else None
-        # a compiled sliding window is labelled and advanced in one kernel call
-        self._fused_learn = None
+        # a compiled sliding window is labelled, advanced and read in one kernel call
+        self._fused = None
         if (self._kernels is not None and isinstance(learner, SlidingWindowRidge)
-                and learner.resolved_backend == "numba"):
-            self._fused_learn = self._kernels.window_learn_kernel(self._m, self._r)
+                and learner.resolved_backend == "numba" and self._avg_u is None
+                and self._external_check is None):
+            self._fused = self._kernels.update_kernel(self._m, self._d, self._r)
             self._f, self._s = learner._f, learner._s
 
     def _parameters(self) -> tuple[np.ndarray, np.ndarray]:
@@ -202,7 +269,53 @@ class ResidualStep:
             return self._views
         return self.learner.weight, self.learner.bias
 
-    # -- the four calls of a control step --------------------------------------------------------
+    def _take_held(self) -> None:
+        """The sample formed before the last ``hold`` becomes the held one (done lazily, by the
+        next step's first call, so that ``hold`` is one copy)."""
+        if self._pending:
+            p = self._p
+            p[P_PARITY] = 1.0 - p[P_PARITY]
+            p[P_HAVE_HELD] = 1.0
+            self._pending = 0
+
+    @property
+    def _held(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._slots[(int(self._p[P_PARITY]) + self._pending) % 2]
+
+    @property
+    def _forming(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._slots[(1 + int(self._p[P_PARITY]) + self._pending) % 2]
+
+    # -- a control step ------------------------------------------------------------------------
+    def update(self, ydd, a_bar: np.ndarray, b_bar: np.ndarray, fresh: bool = True,
+               usable: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`learn` then :meth:`correct` in one call, the corrected (a, b) of this step;
+        for a compiled sliding window, one compiled call. ``learned_now`` says whether the held
+        sample was learned, ``fallback`` whether the gain check failed."""
+        fused = self._fused
+        if fused is None:
+            self.learn(ydd, fresh, usable)
+            return self.correct(a_bar, b_bar)
+        ws = self._ws
+        if ydd is None:
+            ws[P_EVENT] = _EVENTS[fresh][usable][0][self._pending]
+            ydd = self._no_ydd
+        else:
+            ws[P_EVENT] = _EVENTS[fresh][usable][1][self._pending]
+        self._pending = 0
+        try:
+            ok = fused(ydd, a_bar, b_bar, ws, self._f, self._s)
+        except TypeError:  # not float64 arrays: lists, other dtypes, non-contiguous
+            ydd = np.ascontiguousarray(ydd, dtype=float)
+            ok = fused(ydd, np.ascontiguousarray(a_bar, dtype=float),
+                       np.ascontiguousarray(b_bar, dtype=float), ws, self._f, self._s)
+        if ok < 0:
+            raise ShapeError(
+                f"update expects ydd of shape ({self._d},) (at least {self._r} entries), a_bar "
+                f"({self._d}, {self._m}), b_bar ({self._d},); got {np.shape(ydd)}, "
+                f"{np.shape(a_bar)}, {np.shape(b_bar)}")
+        return self.a, self.b
+
     def learn(self, ydd, fresh: bool = True, usable: bool = True) -> bool:
         """Label the held sample with the measured ``ydd`` (d,) and learn it; True if learned.
 
@@ -211,9 +324,12 @@ class ResidualStep:
         sample is dropped without counting (e.g. the hold-off after a biped's impact).
         ``ydd`` None: no acceleration estimate exists yet (dropped, not counted).
         """
-        spans_held = not (fresh and self._prev_fresh)
-        self._prev_fresh = fresh
-        if not self._have_held:
+        self._take_held()
+        p = self._p
+        p[P_LEARNED_NOW] = 0.0
+        spans_held = not (fresh and p[P_PREV_FRESH])
+        p[P_PREV_FRESH] = float(bool(fresh))
+        if not p[P_HAVE_HELD]:
             return False
         a_held, b_held = self._held
         u_held = self.u_held
@@ -225,7 +341,7 @@ class ResidualStep:
         if not usable:
             return False
         if spans_held:
-            self.skipped += 1
+            p[P_SKIPPED] += 1
             return False
         if ydd is None:
             return False
@@ -237,24 +353,13 @@ class ResidualStep:
             np.dot(a_held, u_mean, out=self._pred)
             b_held = pred_mean - self._pred
             u_held = u_mean
-        if self._fused_learn is not None:
-            r = self._fused_learn(ydd, a_held, b_held, u_held, self._scale, self._p,
-                                  self.covariate, self.label, self._f, self._s)
-            if r > 0:
-                self.learned += 1
-                return True
-            if r < 0:  # sizes the compiled learner was not built for
-                raise ShapeError(f"ydd must have at least {self._r} entries, got {ydd.shape}")
-            self.refused += 1
-            return False
-        if not self._k_label(ydd, a_held, b_held, u_held, self._scale, self._p,
-                             self.covariate, self.label):
-            self.refused += 1
-            return False
-        if self.learner.learn_one(self.covariate, self.label):
-            self.learned += 1
+        if (self._k_label(ydd, a_held, b_held, u_held, self._scale, p, self.covariate,
+                          self.label)
+                and self.learner.learn_one(self.covariate, self.label)):
+            p[P_LEARNED] += 1
+            p[P_LEARNED_NOW] = 1.0
             return True
-        self.refused += 1
+        p[P_REFUSED] += 1
         return False
 
     def correct(self, a_bar: np.ndarray, b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -264,24 +369,28 @@ class ResidualStep:
             a_bar = as_array(a_bar, (self._d, self._m), "a_bar")
         if b_bar.__class__ is not np.ndarray or b_bar.shape != (self._d,):
             b_bar = as_vector(b_bar, self._d, "b_bar")
+        self._take_held()
         weight, bias = self._parameters()
         keep_a, keep_b = self._forming
-        self.fallback = self._k_correct(a_bar, b_bar, weight, bias, self._scale, self._p,
-                                        self.u_held, self.a, self.b, keep_a, keep_b)
+        fell_back = self._k_correct(a_bar, b_bar, weight, bias, self._scale, self._p,
+                                    self.u_held, self.a, self.b, keep_a, keep_b)
         check = self._external_check
         if check is not None and not check(keep_a, self.a):
-            self.fallback = True
+            fell_back = True
             _np_fall_back(self.a, keep_a, self.u_held, self._r, self.b)
-        if self.fallback:
-            self.fallbacks += 1
+        self._p[P_FALLBACK_NOW] = float(fell_back)
+        if fell_back:
+            self._p[P_FALLBACKS] += 1
         return self.a, self.b
 
     def hold(self, u) -> None:
         """The input u (m,) this step applied: with this step's a_bar, b_bar (from
-        :meth:`correct`), the sample the next :meth:`learn` labels."""
-        self.u_held[:] = u
-        self._held, self._forming = self._forming, self._held
-        self._have_held = True
+        :meth:`correct` or :meth:`update`), the sample the next step labels."""
+        try:
+            self.u_held[:] = u
+        except ValueError:
+            raise ShapeError(f"hold expects u of shape ({self._m},), got {np.shape(u)}") from None
+        self._pending = 1
 
     # -- events --------------------------------------------------------------------------------
     def permute_held_input(self, order) -> None:
@@ -291,27 +400,53 @@ class ResidualStep:
 
     def restart_filter(self) -> None:
         """Start the sample low-pass afresh at the next learned sample."""
-        self._p[_P_HAVE_FILTER] = 0.0
+        self._p[P_HAVE_FILTER] = 0.0
 
     def reset(self) -> None:
         """Forget everything: learner, held sample, filters, counters."""
         self.learner.reset()
-        self._have_held = False
-        self._prev_fresh = True
-        self._p[_P_HAVE_FILTER] = 0.0
+        self._pending = 0
+        p = self._p
+        for i in (P_HAVE_HELD, P_HAVE_FILTER, P_LEARNED, P_REFUSED, P_SKIPPED, P_FALLBACKS,
+                  P_LEARNED_NOW, P_FALLBACK_NOW):
+            p[i] = 0.0
+        p[P_PREV_FRESH] = 1.0
         self.u_held[:] = 0.0
         if self._avg_u is not None:
             self._avg_u.reset()
             self._avg_pred.reset()
-        self._zero_counters()
 
-    def _zero_counters(self) -> None:
-        self.learned = 0
-        self.refused = 0
-        self.skipped = 0
-        self.fallbacks = 0
+    # -- counters and inspection ---------------------------------------------------------------
+    @property
+    def learned(self) -> int:
+        """Samples the learner accepted."""
+        return int(self._p[P_LEARNED])
 
-    # -- inspection ----------------------------------------------------------------------------
+    @property
+    def refused(self) -> int:
+        """Samples refused as non-finite (by the label check or the learner)."""
+        return int(self._p[P_REFUSED])
+
+    @property
+    def skipped(self) -> int:
+        """Samples not labelled because the difference would span a held sensor reading."""
+        return int(self._p[P_SKIPPED])
+
+    @property
+    def fallbacks(self) -> int:
+        """Steps whose corrected gain failed the gain check."""
+        return int(self._p[P_FALLBACKS])
+
+    @property
+    def fallback(self) -> bool:
+        """This step's corrected gain failed the gain check (the nominal gain was used)."""
+        return bool(self._p[P_FALLBACK_NOW])
+
+    @property
+    def learned_now(self) -> bool:
+        """This step learned the held sample."""
+        return bool(self._p[P_LEARNED_NOW])
+
     @property
     def rejected_samples(self) -> int:
         """Samples not learned: refused (non-finite) plus skipped (spanning a held reading)."""
@@ -371,32 +506,32 @@ def _load_step_kernels(backend: str):
 # ------------------------------------------------------------------ numpy twins of the kernels
 
 def _np_label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label) -> bool:
-    rows, alpha = int(p[_P_ROWS]), p[_P_ALPHA]
+    rows, alpha = int(p[P_ROWS]), p[P_ALPHA]
     with np.errstate(invalid="ignore", over="ignore"):
         label = ydd[:rows] - a_held[:rows] @ u_held - b_held[:rows]
         u = u_held * scale
     if not (np.isfinite(label).all() and np.isfinite(u).all()):
         return False
-    if alpha < 1.0 and p[_P_HAVE_FILTER] != 0.0:
+    if alpha < 1.0 and p[P_HAVE_FILTER] != 0.0:
         out_label += alpha * (label - out_label)
         out_u += alpha * (u - out_u)
     else:
         out_label[:] = label
         out_u[:] = u
-    p[_P_HAVE_FILTER] = 1.0
+    p[P_HAVE_FILTER] = 1.0
     return True
 
 
 def _np_correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, keep_a,
                       keep_b) -> bool:
-    rows = int(p[_P_ROWS])
+    rows = int(p[P_ROWS])
     keep_a[:] = a_bar
     keep_b[:] = b_bar
     out_a[:] = a_bar
     out_b[:] = b_bar
     out_a[:rows] += np.asarray(weight) * scale
     out_b[:rows] += bias
-    if p[_P_CHECK] != 0.0 and not _np_symmetric_gain_passes(keep_a, out_a, p[_P_RATIO]):
+    if not _np_gain_passes(int(p[P_CHECK]), keep_a, out_a, p[P_RATIO]):
         _np_fall_back(out_a, keep_a, u_held, rows, out_b)
         return True
     return False
@@ -405,6 +540,26 @@ def _np_correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b
 def _np_fall_back(a, a_bar, u_held, rows, out_b) -> None:
     out_b[:rows] += (a[:rows] - a_bar[:rows]) @ u_held
     a[:] = a_bar
+
+
+def _np_gain_passes(kind, a_bar, a, ratio) -> bool:
+    if kind == CHECK_SYMMETRIC:
+        return _np_symmetric_gain_passes(a_bar, a, ratio)
+    if kind == CHECK_HURWITZ:
+        return _np_hurwitz_gain_passes(a_bar, a, ratio)
+    return True
+
+
+def _np_hurwitz_gain_passes(a_bar, a, ratio) -> bool:
+    if ratio == -np.inf:
+        return True
+    if not (np.isfinite(a_bar).all() and np.isfinite(a).all()):
+        return False
+    try:
+        g = np.linalg.solve(a_bar, a)
+    except np.linalg.LinAlgError:
+        return False
+    return bool(np.all(np.linalg.eigvals(g).real > ratio))
 
 
 def _np_symmetric_gain_passes(a_bar, a, ratio) -> bool:

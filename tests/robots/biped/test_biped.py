@@ -10,6 +10,7 @@ from resadapt.control.bezier import bezier_eval, bezier_reference
 from resadapt.control.clf import RESCLF
 from resadapt.errors import ConfigError, UnknownChoiceError
 from resadapt.experiments.config import apply_overrides
+from resadapt.learning.step import HurwitzGainCheck
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.controller import build as build_controller
@@ -19,7 +20,6 @@ from resadapt.robots.biped.dynamics import (
     stance_foot_kernel,
     swap_legs,
 )
-from resadapt.robots.biped.gain_check import gain_passes
 from resadapt.robots.biped.gait import load_gait, output_kernel
 from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.sim.loop import run_loop
@@ -427,17 +427,17 @@ def test_residual_walks_mass2x_and_learns_the_applied_torque():
     robot = make("mass2x", "residual")
     step = robot.residual
     learned, applied = [], []
-    learn = step.learn
+    update = step.update
 
-    def spy(ydd, fresh=True, usable=True):
+    def spy(ydd, a_bar, b_bar, fresh=True, usable=True):
         u = step.u_held.copy()
-        ok = learn(ydd, fresh, usable)
-        if ok:
+        out = update(ydd, a_bar, b_bar, fresh, usable)
+        if step.learned_now:
             learned.append(u)
             applied.append(robot.data.ctrl[list(np.array(stance_dofs(robot.stance)) - 3)].copy())
-        return ok
+        return out
 
-    step.learn = spy
+    step.update = spy
     result = run_loop(robot, 5.0)
     assert not result.fell, result.fall_reason
     s = result.series
@@ -446,7 +446,7 @@ def test_residual_walks_mass2x_and_learns_the_applied_torque():
     late = s["t"] > 1.0
     assert np.sqrt(np.mean(s["y"][late] ** 2)) < 3 * 0.0025
     assert np.all(np.abs(s["torque"]) <= robot.config.torque_limit + 1e-6)
-    # learn() runs in control() before the new torque is written, so ctrl still holds the
+    # update() runs in control() before the new torque is written, so ctrl still holds the
     # torque applied over the period the sample describes
     np.testing.assert_allclose(np.array(learned), np.array(applied), atol=1e-9)
 
@@ -454,6 +454,11 @@ def test_residual_walks_mass2x_and_learns_the_applied_torque():
 def relative_gain_floor(a_bar, a):
     """Reference: the smallest real part of the eigenvalues of a_bar^-1 a."""
     return float(np.linalg.eigvals(np.linalg.solve(a_bar, a)).real.min())
+
+
+def gain_passes(a_bar, a, ratio) -> bool:
+    """RABBIT's gain check as the controller builds it."""
+    return HurwitzGainCheck(ratio)(a_bar, a)
 
 
 def test_gain_passes_on_known_gains():
@@ -469,8 +474,6 @@ def test_gain_passes_on_known_gains():
     g[:2, :2] = [[0.0, -1.0], [1.0, 0.0]]  # eigenvalues +-i: no positive effect at all
     assert not gain_passes(a_bar, a_bar @ g, 0.1) and gain_passes(a_bar, a_bar @ g, -0.1)
     assert not gain_passes(np.zeros((4, 4)), a_bar, 0.1)  # singular nominal gain
-    with pytest.raises(ValueError, match="4 x 4"):
-        gain_passes(np.eye(3), np.eye(3), 0.1)
 
 
 def test_gain_passes_agrees_with_the_eigenvalues():

@@ -52,11 +52,13 @@ class ComputedTorqueController:
     def model_fallbacks(self) -> int:
         return 0 if self.residual is None else self.residual.fallbacks
 
-    def learn(self, qd: np.ndarray, fresh: bool) -> None:
-        """Label the last step's sample with qdd = (qd - qd_prev) / dt and learn it."""
+    def learn_and_correct(self, qd: np.ndarray, fresh: bool, a_bar: np.ndarray,
+                          b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Label the last step's sample with qdd = (qd - qd_prev) / dt, learn it, and return
+        this step's corrected, gain-checked model."""
         ydd = None if self._qd_prev is None else (qd - self._qd_prev) / self.dt
-        self.residual.learn(ydd, fresh)
         self._qd_prev = qd
+        return self.residual.update(ydd, a_bar, b_bar, fresh)
 
     def torque(self, q, qd, q_ref, qd_ref, qdd_ref, fresh: bool = True) -> np.ndarray:
         """Torque [N m] for this step (``fresh`` False: the reading is a held one)."""
@@ -64,8 +66,7 @@ class ComputedTorqueController:
         if self.residual is None:
             a, b = a_bar, b_bar
         else:
-            self.learn(qd, fresh)
-            a, b = self.residual.correct(a_bar, b_bar)
+            a, b = self.learn_and_correct(qd, fresh, a_bar, b_bar)
         v = qdd_ref - self.kp * (q - q_ref) - self.kd * (qd - qd_ref)
         try:
             u = np.linalg.solve(a, v - b)

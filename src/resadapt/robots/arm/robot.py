@@ -72,8 +72,7 @@ class ArmRobot(SampleAccounting):
         p.wrap(self, "_sense", "estimation")
         p.wrap(self.nominal, "terms", "nominal_model")
         if self.residual is not None:
-            p.wrap(self.residual, "learn", "learner")
-            p.wrap(self.residual, "correct", "learner")
+            p.wrap(self.controller, "learn_and_correct", "learner")
             p.wrap(self.residual, "hold", "learner")
         p.attach(self)
 

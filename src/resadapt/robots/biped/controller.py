@@ -15,10 +15,15 @@ and returns motor torques:
    (``sample_cutoff_hz``, :mod:`~resadapt.robots.biped.stance_residual`);
 3. ``nominal`` (:class:`~resadapt.robots.biped.dynamics.NominalDynamics`): a_bar, b_bar at the
    measured state, corrected by the residual (a = a_bar + a_res, b = b_bar + b_res, eq. 18).
-   Gain check (:mod:`~resadapt.robots.biped.gain_check`): if ``a_bar^-1 a`` has an eigenvalue
-   with real part below ``min_gain_ratio``, the step uses the nominal gain with the residual's
-   prediction at the last input as offset, ``a = a_bar``, ``b = b_bar + a_res u_prev + b_res``
-   (counted in ``model_fallbacks``);
+   Gain check (:class:`~resadapt.learning.step.HurwitzGainCheck`): if ``a_bar^-1 a`` has an
+   eigenvalue with real part below ``min_gain_ratio``, the step uses the nominal gain with the
+   residual's prediction at the last input as offset, ``a = a_bar``, ``b = b_bar + a_res u_prev
+   + b_res`` (counted in ``model_fallbacks``). Relative to the nominal gain, G = a_bar^-1 a is I
+   where the residual adds nothing and 1/s along an input direction that is s times heavier or
+   weaker: the shipped plants' own models give min Re eig(G) >= 0.24, a heavier or weaker plant
+   scales directions down, never reverses them; an eigenvalue near or below 0 means a window
+   the torques did not excite (docs/biped.md). Steps 2 and 3 are one call,
+   :meth:`ResidualStep.update`;
 4. ``qp`` (:class:`~resadapt.robots.biped.clf_qp.ClfQp`): the CLF-QP gives u (stance order);
    if it fails, its fallback law (counted in ``qp_failures``). Mapped to the motors.
 
@@ -44,11 +49,10 @@ import numpy as np
 from resadapt.control.clf import RESCLF
 from resadapt.errors import UnknownChoiceError
 from resadapt.learning import make_learner
-from resadapt.learning.step import ResidualStep
+from resadapt.learning.step import HurwitzGainCheck, ResidualStep
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.clf_qp import ClfQp
 from resadapt.robots.biped.dynamics import NominalDynamics
-from resadapt.robots.biped.gain_check import RelativeGainCheck
 from resadapt.robots.biped.gait import Gait, VirtualConstraints, load_gait
 from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.robots.biped.scenarios import BipedConfig
@@ -143,9 +147,10 @@ class BipedController:
                 self.windows.touchdown(self.stance, residual)
 
     # -- the control step ------------------------------------------------------------------
-    def learn(self, fresh: bool) -> None:
+    def learn_and_correct(self, fresh: bool, a_bar: np.ndarray,
+                          b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Label the last period's sample with the outputs' ydd (the difference of dy across
-        it) and learn it.
+        it), learn it, and return this step's corrected, gain-checked model.
 
         ``fresh`` False: this step's reading is held; its dy is not differenced, and the
         samples whose difference spans it (this one and the next) are skipped (the residual
@@ -156,10 +161,11 @@ class BipedController:
             self.hold_off -= 1
         out = self.outputs
         residual = self.residual
-        learned = residual.learn(out.ydd if out.ydd_ready else None, fresh, usable)
+        a, b = residual.update(out.ydd if out.ydd_ready else None, a_bar, b_bar, fresh, usable)
         windows = self.windows
-        if learned and windows is not None and not windows.full[self.stance]:
+        if windows is not None and residual.learned_now and not windows.full[self.stance]:
             windows.collect(self.stance, residual.covariate, residual.label)
+        return a, b
 
     def update(self, q: np.ndarray, qd: np.ndarray, fresh: bool = True) -> np.ndarray:
         """Motor torques [N m] for the readings (q, qd) (``fresh`` False: a held reading).
@@ -170,13 +176,11 @@ class BipedController:
         stance = self.stance
         out.update(q, qd, stance, fresh)
         residual = self.residual
-        if residual is not None:
-            self.learn(fresh)
         a_bar, b_bar = self.nominal.terms(q, qd, stance, out.jac_y, out.jy_dqd)
         if residual is None:
             a, b = a_bar, b_bar
         else:
-            a, b = residual.correct(a_bar, b_bar)
+            a, b = self.learn_and_correct(fresh, a_bar, b_bar)
         qp = self.qp
         result = qp.solve(out.eta, a, b)
         if result.found:
@@ -204,7 +208,7 @@ def build(config: BipedConfig, name: str, gait: Gait | None = None) -> BipedCont
     ratio = config.min_gain_ratio
     residual = ResidualStep(
         make_learner(lc, 4, 4), n_inputs=4, n_outputs=4,
-        gain_check=None if ratio == -math.inf else RelativeGainCheck(ratio),
+        gain_check=None if ratio == -math.inf else HurwitzGainCheck(ratio),
         filter_alpha=lowpass_alpha(config.sample_cutoff_hz),
     )
     windows = None

@@ -156,8 +156,8 @@ class BipedRobot(SampleAccounting):
         p.wrap(c.outputs, "update", "outputs")
         p.wrap(c.nominal, "terms", "nominal_model")
         if c.residual is not None:
-            p.wrap(c, "learn", "learner")
-            p.wrap(c.residual, "correct", "learner")
+            p.wrap(c, "learn_and_correct", "learner")
+            p.wrap(c.residual, "hold", "learner")
         p.wrap(c.qp, "build", "qp_build")
         p.wrap(c.qp, "solve", "qp_solve")  # exclusive of its build
         p.wrap(c.qp, "fallback", "qp_solve")
@@ -169,9 +169,9 @@ class BipedRobot(SampleAccounting):
         Phases: estimation (sensor guard, only with faults enabled), outputs (touchdown
         detection, y, dy, J_y, the phase s and the finite-difference ydd), nominal_model
         (a_bar, b_bar), learner (the residual step: label, update, window collection, corrected
-        terms and gain check), qp_build, qp_solve (the solver, and the fallback law when it
-        fails), other (taking the QP's input, holding the sample, torque mapping, bookkeeping)
-        and control (the whole step).
+        terms, gain check, holding the sample), qp_build, qp_solve (the solver, and the fallback
+        law when it fails), other (taking the QP's input, torque mapping, bookkeeping) and
+        control (the whole step).
         """
         return None if self.profiler is None else self.profiler.medians_us()
 

@@ -195,8 +195,9 @@ class TrotController:
     def reset_swing_starts(self, state: BaseState) -> None:
         self.start_h[:] = state.foot_body @ state.heading_from_body.T
 
-    def _learn(self, state: BaseState, sample_ok: bool = True) -> None:
-        """Measure the acceleration over the last step and learn the held sample with it.
+    def _learn_and_correct(self, state: BaseState, sample_ok: bool = True) -> None:
+        """Measure the acceleration over the last step, learn the held sample with it, and
+        set this step's corrected, gain-checked model ``a``, ``b``.
 
         ``sample_ok`` False: this step's reading was held (sensor fault). The velocity is not
         differenced, and the residual skips the samples whose acceleration spans the held
@@ -207,7 +208,7 @@ class TrotController:
         if acc is not None and sample_ok and self._prev_fresh:
             self.last_accel[:] = acc
         self._prev_fresh = sample_ok
-        self.residual.learn(acc, sample_ok)
+        self.a, self.b = self.residual.update(acc, self.a_bar, self.b_bar, sample_ok)
 
     def _schedule(self, t: float, state: BaseState) -> None:
         """Gait phase at ``t``; latch the lift-off foot positions of legs starting a swing."""
@@ -230,15 +231,14 @@ class TrotController:
         """Torques (12,) [N m], before the actuator limit.
 
         ``sample_ok`` False says ``state`` comes from a held sensor reading (a fault): the
-        controller acts on it but does not learn from it (see :meth:`_learn`).
+        controller acts on it but does not learn from it (see :meth:`_learn_and_correct`).
         """
         self._schedule(t, state)
         contact = self.gait.in_stance
         self._nominal(state)
         residual = self.residual
         if residual is not None:
-            self._learn(state, sample_ok)
-            self.a, self.b = residual.correct(self.a_bar, self.b_bar)
+            self._learn_and_correct(state, sample_ok)
         desired_accel(state.rot, state.height_m, state.twist_world, state.yaw, self.pd_settings,
                       self.pdd_des)
         result = self.qp.solve(self.a, self.b, state.foot_world, contact, self.pdd_des,

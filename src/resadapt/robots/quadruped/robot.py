@@ -156,8 +156,7 @@ class QuadrupedRobot(SampleAccounting):
         p.wrap(ctrl, "_schedule", "gait")
         p.wrap(ctrl, "_nominal", "nominal_model")
         if self.residual is not None:
-            p.wrap(ctrl, "_learn", "learner")
-            p.wrap(self.residual, "correct", "learner")
+            p.wrap(ctrl, "_learn_and_correct", "learner")
             p.wrap(self.residual, "hold", "learner")
         p.wrap(ctrl.qp, "build", "qp_build")
         p.wrap(ctrl.qp, "solve", "qp_solve")  # exclusive of its build
