@@ -7,7 +7,7 @@ import pytest
 
 from resadapt.errors import ConfigError
 from resadapt.experiments.run import RunRequest, execute
-from resadapt.learning import ResidualModel, SlidingWindowRidge
+from resadapt.learning import ResidualStep, SlidingWindowRidge
 from resadapt.learning.robust import ClippedLabels
 
 M, D, K = 4, 4, 100  # the biped's sizes: their compiled kernels are shared
@@ -89,13 +89,13 @@ def test_non_finite_samples_pass_to_the_wrapped_learner_untouched():
 def test_wrapper_follows_the_learner_protocol():
     inner = SlidingWindowRidge(M, D, window=K)
     learner = ClippedLabels(inner, clip=4.0)
-    model = ResidualModel(M, D, learner)  # accepted as a learner: shapes and protocol
+    step = ResidualStep(learner, M, D)  # accepted as a learner: shapes and protocol
     assert learner.window == K and learner.parameter_views()[0].base is not None
     u, y = stream(120)
     fit(learner, u, y)
     assert learner.ready and learner.n_samples == K
     np.testing.assert_allclose(learner.predict_one(u[0]), inner.predict_one(u[0]))
-    a, b = model.correct(np.zeros((D, M)), np.zeros(D))
+    a, b = step.correct(np.zeros((D, M)), np.zeros(D))
     np.testing.assert_array_equal(a, inner.weight)
     learner.reset()
     assert learner.n_samples == 0 and learner.n_clipped == 0 and not learner.sigma.any()

@@ -5,8 +5,8 @@
     BatchedSlidingWindowRidge N independent window learners with a leading robot axis
     ResidualStep              the per-step loop of any controller: learn the held sample,
                               correct a_bar, b_bar, check the corrected gain, hold the input
-    SymmetricGainCheck        the gain check for symmetric positive definite nominal gains
-    ResidualModel             a_bar + W, b_bar + b for any nominal model; learns from ydd
+    SymmetricGainCheck        gain check for symmetric positive definite nominal gains
+    HurwitzGainCheck          gain check on the eigenvalues of a_bar^-1 a (any nominal gain)
     FiniteDifferenceAccel     acceleration from measured velocities
     make_learner              a learner from a LearnerConfig
 
@@ -17,18 +17,17 @@ cache after the first time) when the first learner is built.
 from resadapt.learning.accel import FiniteDifferenceAccel
 from resadapt.learning.batched import BatchedSlidingWindowRidge
 from resadapt.learning.factory import make_learner
-from resadapt.learning.residual import ResidualModel
 from resadapt.learning.rls import RecursiveLeastSquares
 from resadapt.learning.settings import LearnerConfig
-from resadapt.learning.step import ResidualStep, SymmetricGainCheck
+from resadapt.learning.step import HurwitzGainCheck, ResidualStep, SymmetricGainCheck
 from resadapt.learning.window import SlidingWindowRidge
 
 __all__ = [
     "BatchedSlidingWindowRidge",
     "FiniteDifferenceAccel",
+    "HurwitzGainCheck",
     "LearnerConfig",
     "RecursiveLeastSquares",
-    "ResidualModel",
     "ResidualStep",
     "SlidingWindowRidge",
     "SymmetricGainCheck",
