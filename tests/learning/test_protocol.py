@@ -1,4 +1,4 @@
-"""The same contract for every online learner (STYLE habit 8): one table, readable ids."""
+"""The same contract for every online learner: one table, readable ids."""
 
 from __future__ import annotations
 

@@ -3,7 +3,8 @@
 A learner keeps all of its state in a float64 vector ``_f`` and an int64 vector ``_s`` (see
 ``_layout``) and is advanced by one step function ``_step(u, label, f, s) -> int`` from the
 compiled kernels or the numpy reference: > 0 accepted, 0 refused as non-finite, < 0 shapes
-that do not fit. Everything else of the protocol (STYLE habit 3) reads those two vectors.
+that do not fit. Everything else of the online-learner protocol (``learn_one``, ``predict_one``,
+``reset``, the views) reads those two vectors.
 """
 
 from __future__ import annotations

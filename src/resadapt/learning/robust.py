@@ -1,4 +1,4 @@
-"""Robust label clipping around any online learner (SPEC 7: outliers in acceleration labels).
+"""Robust label clipping around any online learner, against outliers in acceleration labels.
 
 A finite-difference acceleration is only as good as the two velocities it differences: a
 contact glitch or a bad encoder sample makes one label hundreds of times too large, and a

@@ -37,8 +37,8 @@ REBUILD_WINDOWS = 16
 # windows only: the ridge already makes the exact matrix positive definite).
 PIVOT_RTOL = 1e-14
 # Default warm-up: the residual is used once the window holds min(k, WARMUP_CAP) samples. For
-# k <= 100 that is the full window (SPEC: "until k samples exist the residual is zero"); a longer
-# window is used as a growing window from 100 samples on, the sample count of the paper's own
+# k <= 100 that is the full window (the paper's rule: zero residual until k samples exist); a
+# longer window is used as a growing window from 100 samples on, the sample count of the paper's own
 # k = 100 fits. Waiting for a full k = 1000 window (1 s at 1 kHz) outlasts the nominal RABBIT
 # controller under mass2x (falls at 1.09 s), yet the paper reports k = 1000 walking. docs/biped.md.
 WARMUP_CAP = 100
@@ -67,8 +67,8 @@ class SlidingWindowRidge(FlatStateLearner):
     the last term only if ``regularize_bias``. Weight W is d x m (``n_outputs`` x ``n_inputs``),
     bias b has d entries. Until ``min_samples`` samples (default: ``min(window, 100)``, see
     ``WARMUP_CAP``) have been seen, both are zero. For window <= 100 that is the full window
-    (SPEC 1: "until k samples exist the residual is zero"); a longer window departs from it on
-    purpose and fits the samples it holds from sample 100 on (a growing window until full).
+    (the paper's rule: the residual is zero until k samples exist); a longer window departs from
+    it on purpose and fits the samples it holds from sample 100 on (a growing window until full).
 
     How: the window's means mu (of u), nu (of labels) and centered scatters C_uu, C_ul are kept
     by Welford-style rank-one updates (add the new sample, remove the oldest from the ring

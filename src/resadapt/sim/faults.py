@@ -1,4 +1,4 @@
-"""Sensor fault injection and the guard that keeps bad readings out of the controller (SPEC 7).
+"""Sensor fault injection and the guard that keeps bad readings out of the controller.
 
 A robot reads its sensors through a :class:`SensorGuard` instead of the simulator's ``data``:
 

@@ -1,4 +1,4 @@
-"""A 2-DoF planar arm in the vertical plane: the smallest end-to-end example (SPEC 3.1)."""
+"""A 2-DoF planar arm in the vertical plane: the smallest end-to-end example."""
 
 LINK_LENGTH_M = (0.5, 0.5)
 LINK_MASS_KG = (2.0, 1.0)
