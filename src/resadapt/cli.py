@@ -1,4 +1,4 @@
-"""Command line: ``resadapt run|scenarios|sweep|report|bench|demo``.
+"""Command line: ``resadapt run|scenarios|sweep|report|bench|demo|diagnose``.
 
 Misuse (unknown robot, scenario or key, bad value) exits with status 2 and one line naming the
 problem and the valid choices, never a traceback.

@@ -195,19 +195,23 @@ class TrotController:
     def reset_swing_starts(self, state: BaseState) -> None:
         self.start_h[:] = state.foot_body @ state.heading_from_body.T
 
-    def _learn_and_correct(self, state: BaseState, sample_ok: bool = True) -> None:
-        """Measure the acceleration over the last step, learn the held sample with it, and
-        set this step's corrected, gain-checked model ``a``, ``b``.
+    def _measure_accel(self, state: BaseState, sample_ok: bool = True):
+        """The (linear, angular) trunk acceleration over the last step, the difference of the
+        estimated twist (None until two readings exist, or after a held one).
 
-        ``sample_ok`` False: this step's reading was held (sensor fault). The velocity is not
-        differenced, and the residual skips the samples whose acceleration spans the held
-        reading (this one and the next).
+        ``sample_ok`` False: this step's reading was held (sensor fault); it is not
+        differenced, so the next difference spans the gap.
         """
-        # a held reading is refused by the difference: the next one spans the gap
         acc = self.accel.update(state.twist_world if sample_ok else self._nan6)
         if acc is not None and sample_ok and self._prev_fresh:
             self.last_accel[:] = acc
         self._prev_fresh = sample_ok
+        return acc
+
+    def _learn_and_correct(self, acc, sample_ok: bool = True) -> None:
+        """Learn the held sample with the measured acceleration ``acc`` and set this step's
+        corrected, gain-checked model ``a``, ``b``; the residual skips the samples whose
+        acceleration spans a held reading (``sample_ok`` False)."""
         self.a, self.b = self.residual.update(acc, self.a_bar, self.b_bar, sample_ok)
 
     def _schedule(self, t: float, state: BaseState) -> None:
@@ -231,14 +235,14 @@ class TrotController:
         """Torques (12,) [N m], before the actuator limit.
 
         ``sample_ok`` False says ``state`` comes from a held sensor reading (a fault): the
-        controller acts on it but does not learn from it (see :meth:`_learn_and_correct`).
+        controller acts on it but does not learn from it (see :meth:`_measure_accel`).
         """
         self._schedule(t, state)
         contact = self.gait.in_stance
         self._nominal(state)
         residual = self.residual
         if residual is not None:
-            self._learn_and_correct(state, sample_ok)
+            self._learn_and_correct(self._measure_accel(state, sample_ok), sample_ok)
         desired_accel(state.rot, state.height_m, state.twist_world, state.yaw, self.pd_settings,
                       self.pdd_des)
         result = self.qp.solve(self.a, self.b, state.foot_world, contact, self.pdd_des,

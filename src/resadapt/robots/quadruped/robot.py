@@ -156,6 +156,7 @@ class QuadrupedRobot(SampleAccounting):
         p.wrap(ctrl, "_schedule", "gait")
         p.wrap(ctrl, "_nominal", "nominal_model")
         if self.residual is not None:
+            p.wrap(ctrl, "_measure_accel", "estimation")
             p.wrap(ctrl, "_learn_and_correct", "learner")
             p.wrap(self.residual, "hold", "learner")
         p.wrap(ctrl.qp, "build", "qp_build")
@@ -166,10 +167,11 @@ class QuadrupedRobot(SampleAccounting):
     def timing_breakdown_us(self) -> dict[str, float] | None:
         """Median [us] per phase of the profiled control steps, or None if not profiled.
 
-        Phases: estimation (sensor guard and estimator), gait, nominal_model, learner
-        (finite-difference acceleration, label, update, corrected model and gain check, held
-        sample), qp_build, qp_solve, legs (swing PD, stance torques, the wrench G f), other
-        (desired accelerations, actuator limit, bookkeeping) and control (the whole step).
+        Phases: estimation (sensor guard, estimator, and the finite-difference acceleration
+        the label uses), gait, nominal_model, learner (the residual step: label, update,
+        corrected model and gain check, held sample), qp_build, qp_solve, legs (swing PD,
+        stance torques, the wrench G f), other (desired accelerations, actuator limit,
+        bookkeeping) and control (the whole step).
         """
         return None if self.profiler is None else self.profiler.medians_us()
 
