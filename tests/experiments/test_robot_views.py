@@ -97,9 +97,7 @@ def test_commanded_and_applied_torque_are_named_apart():
 
 
 SRC = Path(__file__).parents[2] / "src" / "resadapt"
-# bench.py / bench_learner.py have their own owner and are checked once they read the spec
-OWN_FILES = sorted(p for p in (SRC / "experiments").rglob("*.py")
-                   if not p.name.startswith("bench")) + [SRC / "cli.py"]
+OWN_FILES = sorted((SRC / "experiments").rglob("*.py")) + [SRC / "cli.py"]
 
 
 def _robot_names_in_code(path: Path) -> list[tuple[int, str]]:

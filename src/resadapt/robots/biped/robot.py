@@ -61,7 +61,6 @@ class BipedRobot(SampleAccounting):
     """RABBIT's plant with ``controller`` ("nominal" or "residual"; see module)."""
 
     control_period_s = C.CONTROL_PERIOD_S
-    camera_body = "torso"
 
     def __init__(self, config: BipedConfig, controller: str, seed: int, gait: Gait | None = None):
         self.config = config
