@@ -2,7 +2,7 @@
 
 A kernel call from Python costs about 0.3 us of dispatch plus ~0.05 us per array argument (more
 per Python scalar), so the step keeps all of its small arrays in one float vector ``ws`` (layout
-:func:`resadapt.learning.step.workspace_layout`) and a control step is one call:
+:func:`resadapt.learning._step_layout.workspace_layout`) and a control step is one call:
 :func:`update_kernel` labels the held sample, advances a compiled sliding window on its flat
 state, forms the corrected model and applies the gain check. The separate kernels below serve
 the other learners and custom gain checks. Each has a pure-numpy twin in ``step.py``.
@@ -18,7 +18,7 @@ import numpy as np
 
 from resadapt.learning._kernels import window_step
 from resadapt.learning._layout import O_B, O_W
-from resadapt.learning.step import (
+from resadapt.learning._step_layout import (
     CHECK_HURWITZ,
     CHECK_NONE,
     CHECK_SYMMETRIC,
