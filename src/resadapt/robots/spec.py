@@ -11,6 +11,14 @@ from resadapt.errors import ConfigError, UnknownChoiceError
 CONTROLLERS = ("nominal", "residual")
 
 
+def check_controller(robot: str, controller: str, valid: tuple[str, ...] = CONTROLLERS) -> str:
+    """``controller`` if it is one of ``valid``; else UnknownChoiceError naming the valid ones
+    (every robot's ``build`` refuses an unknown controller the same way)."""
+    if controller not in valid:
+        raise UnknownChoiceError(f"{robot} controller", controller, valid)
+    return controller
+
+
 def validate_min_gain_ratio(value: float, key: str) -> None:
     """The robots' gain check (``min_gain_ratio``): below 1, the nominal gain's own ratio, or
     -inf (off). Use as ``validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)``."""
@@ -120,9 +128,7 @@ class RobotSpec:
 
     def check_controller(self, controller: str) -> str:
         """``controller`` if this robot has it; else UnknownChoiceError naming the valid ones."""
-        if controller not in self.controllers:
-            raise UnknownChoiceError(f"{self.name} controller", controller, self.controllers)
-        return controller
+        return check_controller(self.name, controller, self.controllers)
 
     def scenario(self, name: str | None) -> Scenario:
         name = name or self.default_scenario

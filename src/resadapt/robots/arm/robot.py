@@ -14,14 +14,13 @@ import mujoco
 import numpy as np
 
 from resadapt.control.mujoco_nominal import MujocoJointSpaceModel
-from resadapt.errors import UnknownChoiceError
 from resadapt.learning import make_learner
 from resadapt.learning.step import ResidualStep, SymmetricGainCheck
 from resadapt.robots.arm.constants import CONTROL_PERIOD_S, PHYSICS_TIMESTEP_S
 from resadapt.robots.arm.controller import ComputedTorqueController
 from resadapt.robots.arm.model import build_model
 from resadapt.robots.arm.scenarios import ArmConfig
-from resadapt.robots.spec import CONTROLLERS
+from resadapt.robots.spec import check_controller
 from resadapt.sim.faults import SampleAccounting, SensorGuard
 
 
@@ -29,8 +28,7 @@ class ArmRobot(SampleAccounting):
     control_period_s = CONTROL_PERIOD_S
 
     def __init__(self, config: ArmConfig, controller: str, seed: int):
-        if controller not in CONTROLLERS:
-            raise UnknownChoiceError("arm controller", controller, CONTROLLERS)
+        check_controller("arm", controller)
         self.config = config
         self.model = build_model(config.payload.mass, config.mass_scale)
         self.data = mujoco.MjData(self.model)

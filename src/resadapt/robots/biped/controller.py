@@ -47,7 +47,6 @@ import numba
 import numpy as np
 
 from resadapt.control.clf import RESCLF
-from resadapt.errors import UnknownChoiceError
 from resadapt.learning import make_learner
 from resadapt.learning.step import HurwitzGainCheck, ResidualStep
 from resadapt.robots.biped import constants as C
@@ -58,7 +57,7 @@ from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.robots.biped.speed import OverspeedLimiter
 from resadapt.robots.biped.stance_residual import WindowRestore
-from resadapt.robots.spec import CONTROLLERS
+from resadapt.robots.spec import check_controller
 
 # the last input in the new stance order after a touchdown: the motors keep their torques
 SWAP_LEGS = (2, 3, 0, 1)
@@ -199,8 +198,7 @@ class BipedController:
 def build(config: BipedConfig, name: str, gait: Gait | None = None) -> BipedController:
     """The ``name`` controller ("nominal" or "residual") for ``config``; an unknown name raises
     UnknownChoiceError naming the valid ones."""
-    if name not in CONTROLLERS:
-        raise UnknownChoiceError("biped controller", name, CONTROLLERS)
+    check_controller("biped", name)
     gait = gait if gait is not None else load_gait(config.gait)
     if name == "nominal":
         return BipedController(config, gait)

@@ -15,10 +15,9 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from resadapt.errors import UnknownChoiceError
 from resadapt.learning import FiniteDifferenceAccel, make_learner
 from resadapt.learning.step import ResidualStep, SymmetricGainCheck
-from resadapt.robots.spec import CONTROLLERS
+from resadapt.robots.spec import check_controller
 from resadapt.sim.faults import SampleAccounting
 from resadapt.sim.push import Pusher
 
@@ -71,8 +70,7 @@ class QuadrupedRobot(SampleAccounting):
     control_period_s = CONTROL_PERIOD_S
 
     def __init__(self, config: QuadrupedConfig, controller: str, seed: int):
-        if controller not in CONTROLLERS:
-            raise UnknownChoiceError("quadruped controller", controller, CONTROLLERS)
+        check_controller("quadruped", controller)
         self.config = config
         self.controller_name = controller
         self.rng = np.random.default_rng(seed)
