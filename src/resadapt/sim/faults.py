@@ -125,6 +125,11 @@ class SampleAccounting:
         return 0 if self.residual is None else int(self.residual.rejected_samples)
 
     @property
+    def model_fallbacks(self) -> int:
+        """Control steps whose corrected gain failed the gain check (the nominal gain used)."""
+        return 0 if self.residual is None else int(self.residual.fallbacks)
+
+    @property
     def sensor_faults(self) -> int:
         """Control steps that ran on a held sensor reading (NaN/inf or dropped)."""
         return 0 if self.sensors is None else self.sensors.n_faults

@@ -13,7 +13,8 @@ checks the corrected gain. a = M^-1 is symmetric positive definite for any real 
 u = a^-1 (...) blows up as the corrected gain nears singularity (a window whose torques barely
 vary pins the weight poorly), so the gain check is :class:`SymmetricGainCheck`
 (``min_gain_ratio``, default 0; ``-inf`` turns it off): when it fails, the step uses the nominal
-gain with the corrected model's value at the last input as offset (``model_fallbacks``).
+gain with the corrected model's value at the last input as offset (counted in the step's
+``fallbacks``).
 """
 
 from __future__ import annotations
@@ -47,10 +48,6 @@ class ComputedTorqueController:
     def model_fallback(self) -> bool:
         """This step's corrected gain failed the gain check."""
         return self.residual is not None and self.residual.fallback
-
-    @property
-    def model_fallbacks(self) -> int:
-        return 0 if self.residual is None else self.residual.fallbacks
 
     def learn_and_correct(self, qd: np.ndarray, fresh: bool, a_bar: np.ndarray,
                           b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

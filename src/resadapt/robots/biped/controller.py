@@ -18,12 +18,12 @@ and returns motor torques:
    Gain check (:class:`~resadapt.learning.step.HurwitzGainCheck`): if ``a_bar^-1 a`` has an
    eigenvalue with real part below ``min_gain_ratio``, the step uses the nominal gain with the
    residual's prediction at the last input as offset, ``a = a_bar``, ``b = b_bar + a_res u_prev
-   + b_res`` (counted in ``model_fallbacks``). Relative to the nominal gain, G = a_bar^-1 a is I
-   where the residual adds nothing and 1/s along an input direction that is s times heavier or
-   weaker: the shipped plants' own models give min Re eig(G) >= 0.24, a heavier or weaker plant
-   scales directions down, never reverses them; an eigenvalue near or below 0 means a window
-   the torques did not excite (docs/biped.md). Steps 2 and 3 are one call,
-   :meth:`ResidualStep.update`;
+   + b_res`` (counted in the residual step's ``fallbacks``). Relative to the nominal gain,
+   G = a_bar^-1 a is I where the residual adds nothing and 1/s along an input direction that is
+   s times heavier or weaker: the shipped plants' own models give min Re eig(G) >= 0.24, a
+   heavier or weaker plant scales directions down, never reverses them; an eigenvalue near or
+   below 0 means a window the torques did not excite (docs/biped.md). Steps 2 and 3 are one
+   call, :meth:`ResidualStep.update`;
 4. ``qp`` (:class:`~resadapt.robots.biped.clf_qp.ClfQp`): the CLF-QP gives u (stance order);
    if it fails, its fallback law (counted in ``qp_failures``). Mapped to the motors.
 
@@ -122,11 +122,6 @@ class BipedController:
     def model_fallback(self) -> bool:
         """This step's corrected gain failed the gain check."""
         return self.residual is not None and self.residual.fallback
-
-    @property
-    def model_fallbacks(self) -> int:
-        """Steps whose corrected gain failed the gain check."""
-        return 0 if self.residual is None else self.residual.fallbacks
 
     # -- events ----------------------------------------------------------------------------
     def touchdown(self, t_s: float, hip_x_m: float) -> None:

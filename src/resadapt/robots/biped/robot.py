@@ -107,16 +107,11 @@ class BipedRobot(SampleAccounting):
         if config.profile:
             self.enable_profiling()
 
-    # -- counters (the Robot protocol; sensor_faults and rejected_samples: SampleAccounting) --
+    # -- counters (the Robot protocol; the residual's and the sensors': SampleAccounting) ----------
     @property
     def qp_failures(self) -> int:
         """Steps whose CLF-QP failed and used the fallback law."""
         return self.controller.qp_failures
-
-    @property
-    def model_fallbacks(self) -> int:
-        """Steps whose corrected gain failed the gain check."""
-        return self.controller.model_fallbacks
 
     @property
     def stance(self) -> int:
