@@ -363,6 +363,23 @@ class InPlaceQP:
         return r
 
 
+class InPlaceQPBuilder:
+    """Base of a controller's QP that refills one :class:`InPlaceQP` (``self._qp``) each step:
+    what every such QP shows of its last build and solve."""
+
+    _qp: InPlaceQP
+
+    @property
+    def problem(self) -> QuadraticProgram:
+        """The QP as last built (views of the arrays the next build overwrites)."""
+        return self._qp.problem
+
+    @property
+    def result(self) -> QPResult:
+        """The last solve's result."""
+        return self._qp.result
+
+
 # -------------------------------------------------------------------- any QuadraticProgram
 
 _EMPTY_ROWS: dict[int, np.ndarray] = {}

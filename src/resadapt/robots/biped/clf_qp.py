@@ -37,7 +37,7 @@ import numba
 import numpy as np
 
 from resadapt.control.clf import RESCLF
-from resadapt.control.qp import InPlaceQP, QPResult, QuadraticProgram
+from resadapt.control.qp import InPlaceQP, InPlaceQPBuilder, QPResult, QuadraticProgram
 
 
 @numba.njit(cache=True)
@@ -97,7 +97,7 @@ def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weig
     return v, lfv
 
 
-class ClfQp:
+class ClfQp(InPlaceQPBuilder):
     """Builds and solves the CLF-QP for given output terms, in preallocated arrays.
 
     ``solve`` returns the :class:`~resadapt.control.qp.QPResult` of every step (one object,
@@ -126,16 +126,6 @@ class ClfQp:
         self._qp.bupper[:m] = torque_limit
         self._upper = self._qp.bupper[m + 1:]  # the CLF row's bound, refilled by build
         self.V = self.LfV = 0.0
-
-    @property
-    def problem(self) -> QuadraticProgram:
-        """The QP as last built (views of the arrays the next build overwrites)."""
-        return self._qp.problem
-
-    @property
-    def result(self) -> QPResult:
-        """The last solve's result."""
-        return self._qp.result
 
     def build(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray) -> QuadraticProgram:
         """The QP at this state, built in place (``problem``)."""

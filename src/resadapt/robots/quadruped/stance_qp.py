@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from resadapt.control.qp import InPlaceQP, QPResult, QuadraticProgram
+from resadapt.control.qp import InPlaceQP, InPlaceQPBuilder, QPResult, QuadraticProgram
 from resadapt.errors import ShapeError
 
 _INF = np.inf  # an absent bound
@@ -146,7 +146,7 @@ def friction_rows(mu: float) -> np.ndarray:
     return a
 
 
-class StanceForceQP:
+class StanceForceQP(InPlaceQPBuilder):
     """Preallocated stance QP; ``solve(a, b, r_world, contact, pdd_des, jac, rot)`` -> result.
 
     ``forces`` (12,) holds the command: the QP's solution, or the fallback when it failed;
@@ -172,16 +172,6 @@ class StanceForceQP:
         self.G = np.zeros((6, 12))
         self.M = np.zeros((6, 12))
         self._no_jac, self._no_rot = np.zeros((4, 3, 3)), np.eye(3)  # unused placeholders
-
-    @property
-    def problem(self) -> QuadraticProgram:
-        """The QP as last built (views of the arrays the next build overwrites)."""
-        return self._qp.problem
-
-    @property
-    def result(self) -> QPResult:
-        """The last solve's result."""
-        return self._qp.result
 
     def build(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QuadraticProgram:
         """The QP at this state, built in place (``problem``)."""
