@@ -21,7 +21,7 @@ A robot that was never profiled runs its plain methods: profiling costs nothing 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -116,3 +116,18 @@ class StepProfiler:
             values = values[skip:] if values.size > skip else values
             out[name] = round(float(np.median(values)), 3)
         return out
+
+
+def profile_robot(robot, phases: Iterable[tuple[object | None, str, str]]) -> StepProfiler:
+    """Give ``robot`` its profiler (``robot.profiler``): every ``(owner, method, phase)`` of
+    ``phases`` timed in that order, then ``robot.control`` attached. An owner of None is a part
+    this robot does not have (no sensor guard, no residual step) and is passed over. Once per
+    robot: a robot already profiled keeps its profiler."""
+    if robot.profiler is not None:
+        return robot.profiler
+    p = robot.profiler = StepProfiler()
+    for owner, method, phase in phases:
+        if owner is not None:
+            p.wrap(owner, method, phase)
+    p.attach(robot)
+    return p

@@ -62,17 +62,15 @@ class ArmRobot(SampleAccounting):
 
     def enable_profiling(self) -> None:
         """Time the phases of every later control step (see :mod:`resadapt.sim.profile`)."""
-        from resadapt.sim.profile import StepProfiler
+        from resadapt.sim.profile import profile_robot
 
-        if self.profiler is not None:
-            return
-        p = self.profiler = StepProfiler()
-        p.wrap(self, "_sense", "estimation")
-        p.wrap(self.nominal, "terms", "nominal_model")
-        if self.residual is not None:
-            p.wrap(self.controller, "learn_and_correct", "learner")
-            p.wrap(self.residual, "hold", "learner")
-        p.attach(self)
+        learning = self.controller if self.residual is not None else None
+        profile_robot(self, [
+            (self, "_sense", "estimation"),
+            (self.nominal, "terms", "nominal_model"),
+            (learning, "learn_and_correct", "learner"),
+            (self.residual, "hold", "learner"),
+        ])
 
     def timing_breakdown_us(self) -> dict[str, float] | None:
         """Median [us] per phase of the profiled steps (None if not profiled): estimation,

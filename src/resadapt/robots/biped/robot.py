@@ -137,25 +137,22 @@ class BipedRobot(SampleAccounting):
     # -- profiling -----------------------------------------------------------------------------
     def enable_profiling(self) -> None:
         """Time the phases of every later control step (see :mod:`resadapt.sim.profile`)."""
-        from resadapt.sim.profile import StepProfiler
+        from resadapt.sim.profile import profile_robot
 
-        if self.profiler is not None:
-            return
-        p = self.profiler = StepProfiler()
         c = self.controller
-        if self.sensors is not None:
-            p.wrap(self.sensors, "read", "estimation")
-        p.wrap(self, "_swing_foot_touching", "outputs")
-        p.wrap(self, "_touchdown", "outputs")
-        p.wrap(c.outputs, "update", "outputs")
-        p.wrap(c.nominal, "terms", "nominal_model")
-        if c.residual is not None:
-            p.wrap(c, "learn_and_correct", "learner")
-            p.wrap(c.residual, "hold", "learner")
-        p.wrap(c.qp, "build", "qp_build")
-        p.wrap(c.qp, "solve", "qp_solve")  # exclusive of its build
-        p.wrap(c.qp, "fallback", "qp_solve")
-        p.attach(self)
+        learning = c if c.residual is not None else None
+        profile_robot(self, [
+            (self.sensors, "read", "estimation"),
+            (self, "_swing_foot_touching", "outputs"),
+            (self, "_touchdown", "outputs"),
+            (c.outputs, "update", "outputs"),
+            (c.nominal, "terms", "nominal_model"),
+            (learning, "learn_and_correct", "learner"),
+            (c.residual, "hold", "learner"),
+            (c.qp, "build", "qp_build"),
+            (c.qp, "solve", "qp_solve"),  # exclusive of its build
+            (c.qp, "fallback", "qp_solve"),
+        ])
 
     def timing_breakdown_us(self) -> dict[str, float] | None:
         """Median [us] per phase of the profiled control steps, or None if not profiled.

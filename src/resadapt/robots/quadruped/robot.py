@@ -142,25 +142,22 @@ class QuadrupedRobot(SampleAccounting):
     # -- profiling -------------------------------------------------------------------------
     def enable_profiling(self) -> None:
         """Time the phases of every later control step (see :mod:`resadapt.sim.profile`)."""
-        from resadapt.sim.profile import StepProfiler
+        from resadapt.sim.profile import profile_robot
 
-        if self.profiler is not None:
-            return
-        p = self.profiler = StepProfiler()
         ctrl = self.controller
-        if self.sensors is not None:
-            p.wrap(self.sensors, "read", "estimation")
-        p.wrap(self.estimator, "update", "estimation")
-        p.wrap(ctrl, "_schedule", "gait")
-        p.wrap(ctrl, "_nominal", "nominal_model")
-        if self.residual is not None:
-            p.wrap(ctrl, "_measure_accel", "estimation")
-            p.wrap(ctrl, "_learn_and_correct", "learner")
-            p.wrap(self.residual, "hold", "learner")
-        p.wrap(ctrl.qp, "build", "qp_build")
-        p.wrap(ctrl.qp, "solve", "qp_solve")  # exclusive of its build
-        p.wrap(ctrl, "_legs", "legs")
-        p.attach(self)
+        learning = ctrl if self.residual is not None else None
+        profile_robot(self, [
+            (self.sensors, "read", "estimation"),
+            (self.estimator, "update", "estimation"),
+            (ctrl, "_schedule", "gait"),
+            (ctrl, "_nominal", "nominal_model"),
+            (learning, "_measure_accel", "estimation"),
+            (learning, "_learn_and_correct", "learner"),
+            (self.residual, "hold", "learner"),
+            (ctrl.qp, "build", "qp_build"),
+            (ctrl.qp, "solve", "qp_solve"),  # exclusive of its build
+            (ctrl, "_legs", "legs"),
+        ])
 
     def timing_breakdown_us(self) -> dict[str, float] | None:
         """Median [us] per phase of the profiled control steps, or None if not profiled.
