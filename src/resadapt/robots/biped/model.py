@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import mujoco
 
 from resadapt.robots.biped import constants as C
+from resadapt.robots.mjcf import floor_geom, grid_asset
 
 SOLREF = "0.004 1"
 SOLIMP = "0.9 0.95 0.001"
@@ -88,6 +89,7 @@ def rabbit_xml(params: PlantParameters | None = None, contact: bool = True) -> s
     right_leg = _leg("right", sfr, sft, p.friction, "0.8 0.3 0.3 1")
     left_leg = _leg("left", slf, slt, p.friction, "0.3 0.5 0.8 1")
     flags = "" if contact else '<flag contact="disable"/>'
+    floor = floor_geom('contype="1" conaffinity="2"')
     return f"""
 <mujoco model="rabbit">
   <compiler angle="radian" autolimits="true"/>
@@ -98,14 +100,10 @@ def rabbit_xml(params: PlantParameters | None = None, contact: bool = True) -> s
     <geom contype="2" conaffinity="1" condim="3" solref="{SOLREF}" solimp="{SOLIMP}"
           friction="{p.friction} 0.005 0.0001"/>
   </default>
-  <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.3 0.4 0.5"
-             width="512" height="512"/>
-    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
-  </asset>
+  {grid_asset("0.2 0.3 0.4", "0.3 0.4 0.5", 512)}
   <worldbody>
     <light pos="0 -3 4" dir="0 1 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="2"/>
+    {floor}
     <body name="torso">
       <joint name="x" type="slide" axis="1 0 0"/>
       <joint name="z" type="slide" axis="0 0 1"/>

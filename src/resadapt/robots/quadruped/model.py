@@ -12,6 +12,8 @@ import math
 import mujoco
 import numpy as np
 
+from resadapt.robots.mjcf import floor_geom, grid_asset
+
 from . import constants as c
 
 PAYLOAD_BOX_HALF_M = (0.06, 0.05, 0.03)  # the payload is a box of these half-sizes
@@ -84,6 +86,7 @@ def model_xml(friction: float = 0.8, torque_limit: float = c.TORQUE_LIMIT_NM,
     )
     trunk_inertia = c.TRUNK_INERTIA
     box = PAYLOAD_BOX_HALF_M
+    floor = floor_geom(f'friction="{friction} 0.02 0.01" contype="1" conaffinity="1" condim="3"')
     return f"""<mujoco model="a1">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{timestep}" integrator="implicitfast"/>
@@ -100,15 +103,10 @@ def model_xml(friction: float = 0.8, torque_limit: float = c.TORQUE_LIMIT_NM,
             contype="1" conaffinity="0" rgba="0.1 0.1 0.1 1" mass="0"/>
     </default>
   </default>
-  <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.3 0.35" rgb2="0.35 0.4 0.45"
-             width="300" height="300"/>
-    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
-  </asset>
+  {grid_asset("0.25 0.3 0.35", "0.35 0.4 0.45", 300)}
   <worldbody>
     <light pos="0 0 3" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid" friction="{friction} 0.02 0.01"
-          contype="1" conaffinity="1" condim="3"/>
+    {floor}
     <body name="trunk" pos="0 0 0.3">
       <freejoint name="root"/>
       <inertial mass="{c.TRUNK_MASS_KG}" pos="{_vec(c.TRUNK_COM_M)}" fullinertia="{_vec(trunk_inertia)}"/>
