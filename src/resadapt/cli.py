@@ -106,7 +106,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args) -> int:
-    from resadapt.experiments.artifacts import dumps
+    from resadapt.experiments.artifacts import check_out_dir, dumps, staged_dir
     from resadapt.experiments.config import parse_set_arguments
     from resadapt.experiments.run import RunRequest, default_run_dir, execute, resolve, save_run
 
@@ -120,18 +120,22 @@ def _cmd_run(args) -> int:
     )
     _, scenario, _, _ = resolve(request)  # validate before any work
     out_dir = args.out or default_run_dir(request, scenario.name)
+    check_out_dir(out_dir)
     outcome = execute(request)
-    save_run(outcome, request, out_dir)
-    if not args.no_plots:
-        from resadapt.experiments.plots import plot_run
+    # Everything goes into a staging folder that replaces out_dir in one rename: a kill at any
+    # point leaves the complete old run or the complete new one.
+    with staged_dir(out_dir) as stage:
+        save_run(outcome, request, stage)
+        if not args.no_plots:
+            from resadapt.experiments.plots import plot_run
 
-        plot_run(out_dir, outcome.series, outcome.summary)
-    if args.video:
-        from resadapt.experiments.video import render_run_video
+            plot_run(stage, outcome.series, outcome.summary)
+        if args.video:
+            from resadapt.experiments.video import render_run_video
 
-        message = render_run_video(request, out_dir)
-        if message and not args.quiet:
-            print(message, file=sys.stderr)
+            message = render_run_video(request, stage)
+            if message and not args.quiet:
+                print(message.replace(str(stage), str(out_dir)), file=sys.stderr)
     s = outcome.summary
     if not args.quiet:
         from resadapt.robots import get_robot

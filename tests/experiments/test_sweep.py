@@ -302,27 +302,26 @@ def test_a_cell_that_raises_is_a_failed_row_and_the_sweep_goes_on(tmp_path, monk
 
 
 def test_failure_in_a_pool_worker_is_recorded(tmp_path):
-    """An override that passes validation but breaks the plant (negative link masses)."""
-    request = run_module.RunRequest("arm", "nominal", None, {"mass_scale": "-1"}, 0.1)
-    run_module.resolve(request)  # passes validation
-    try:
-        run_module.execute(request)
-    except Exception:
-        pass
-    else:
-        pytest.skip("mass_scale=-1 no longer fails in build; pick another failing override")
-    spec, _ = load_spec(write(tmp_path, """
+    """A cell that fails inside its worker (here one whose request the spec check never saw:
+    a negative link mass, refused when the worker resolves it) is a failed row."""
+    import dataclasses
+
+    spec, cells = load_spec(write(tmp_path, """
 robot = "arm"
 controllers = ["nominal"]
 duration = 0.1
 [grid]
-mass_scale = [1, -1]
+mass_scale = [1, 2]
 """))
+    bad = cells[1]
+    cells[1] = dataclasses.replace(bad, request=dataclasses.replace(
+        bad.request, overrides={"mass_scale": "-1"}))
     out = tmp_path / "sweep"
-    result = run_sweep(spec, out, executor="local", workers=2, quiet=True, stream=sys.stderr)
+    result = run_sweep(spec, out, executor="local", workers=2, quiet=True, stream=sys.stderr,
+                       cells=cells)
     assert (result.ok, result.failed) == (1, 1)
     _, rows, _ = read_table(out / "results.csv")
-    assert [r["status"] for r in rows] == ["ok", "failed"] and rows[1]["error"]
+    assert [r["status"] for r in rows] == ["ok", "failed"] and "mass_scale" in rows[1]["error"]
 
 
 def test_ray_executor_gives_the_same_table_as_local(tmp_path):

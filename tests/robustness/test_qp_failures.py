@@ -83,10 +83,21 @@ def test_quadruped_falls_back_and_counts_every_failure(monkeypatch, failure):
 
 
 def test_quadruped_contradictory_force_bounds_every_step():
-    out = execute(RunRequest("quadruped", "nominal", "no-payload",
-                             {"gains.fz_min_ratio": "5", "gains.fz_max_ratio": "1"}, 0.2))
-    assert out.summary["qp_failures"] == 100
-    assert np.isfinite(out.series["torque"]).all()
+    # The command line refuses fz_min_ratio > fz_max_ratio; built directly, the controller
+    # must still survive the infeasible QP it gives every step.
+    import dataclasses
+
+    from resadapt.robots import get_robot
+    from resadapt.sim.loop import run_loop
+
+    spec = get_robot("quadruped")
+    config = spec.default_config()
+    config = dataclasses.replace(
+        config, gains=dataclasses.replace(config.gains, fz_min_ratio=5.0, fz_max_ratio=1.0))
+    robot = spec.build(config, "nominal", 0)
+    loop = run_loop(robot, 0.2)
+    assert robot.qp_failures == 100
+    assert np.isfinite(loop.series["torque"]).all()
 
 
 def test_biped_falls_back_and_counts(monkeypatch):

@@ -191,11 +191,29 @@ def _scalar_groups(config: Any, prefix: str = "") -> list[str]:
 
 
 def apply_overrides(config: Any, overrides: Mapping[str, Any]) -> Any:
-    """Return ``config`` with each dotted ``key -> value`` applied, in order."""
+    """Return ``config`` with each dotted ``key -> value`` applied, in order, then checked as a
+    whole (:func:`check_config`)."""
     valid = settable_keys(config)
     for key, text in overrides.items():
         config = _set(config, key.split("."), text, key, valid)
+    check_config(config)
     return config
+
+
+def check_config(config: Any, prefix: str = "") -> None:
+    """Run every node's ``check(prefix)`` method, children first.
+
+    A field's own ``validate_<name>`` sees one value; ``check`` is where rules between fields
+    go (a minimum below its maximum, tuples of matching length), judged once every override is
+    in, so the order of ``--set`` items does not matter.
+    """
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value):
+            check_config(value, f"{prefix}{f.name}.")
+    check = getattr(config, "check", None)
+    if callable(check):
+        check(prefix)
 
 
 def parse_set_arguments(items: list[str] | None) -> dict[str, str]:

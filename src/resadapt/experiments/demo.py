@@ -124,7 +124,9 @@ def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO
     resolved = {c: resolve(r) for c, r in requests.items()}  # validate before any work
     scenario_obj = resolved[DEMO_CONTROLLERS[0]][1]
     duration = resolved[DEMO_CONTROLLERS[0]][3]
-    out_dir = Path(out_dir)
+    from resadapt.experiments.artifacts import check_out_dir
+
+    out_dir = check_out_dir(out_dir, reuse=("report.md", *DEMO_CONTROLLERS))
     out_dir.mkdir(parents=True, exist_ok=True)
 
     outcomes = {}

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from resadapt.errors import ConfigError, ResadaptError
-from resadapt.experiments.artifacts import fresh_dir, write_series
+from resadapt.experiments.artifacts import check_out_dir, fresh_dir, staged_dir, write_series
 from resadapt.experiments.run import RunOutcome, RunRequest, execute, resolve, save_run
 
 __all__ = ["NothingToDiagnoseError", "ResidualRecorder", "add_arguments", "diagnose",
@@ -186,6 +186,10 @@ def diagnose(request: RunRequest, out_dir: Path | None = None,
     has no residual step, and the run's own errors for a bad robot, scenario, key or value.
     """
     _, scenario, _, duration = resolve(request)  # a bad name stops here, before any work
+    if out_dir is None:
+        out_dir = fresh_dir(Path("runs"), f"diagnose-{request.robot}-{request.controller}-"
+                                          f"{scenario.name}-s{request.seed}")
+    out_dir = check_out_dir(out_dir)
     recorders: list[ResidualRecorder] = []
 
     def on_build(robot) -> None:
@@ -201,16 +205,12 @@ def diagnose(request: RunRequest, out_dir: Path | None = None,
     outcome = execute(request, on_step=lambda _i: recorders[0].end_step(), on_build=on_build)
     rec = recorders[0]
     diagnostics = {"t": outcome.series["t"][: rec.n].copy(), **rec.arrays()}
-    if out_dir is None:
-        out_dir = fresh_dir(Path("runs"), f"diagnose-{request.robot}-{request.controller}-"
-                                          f"{scenario.name}-s{request.seed}")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_series(out_dir / "diagnostics.npz", diagnostics)
     outcome.summary["diagnosis"] = summarize(diagnostics, rec.step, window)
-    if plots:
-        plot_diagnostics(out_dir, diagnostics, outcome.summary, window)
-    save_run(outcome, request, out_dir)  # summary.json last: the folder is complete
+    with staged_dir(out_dir) as stage:  # out_dir is replaced whole, never half-written
+        write_series(stage / "diagnostics.npz", diagnostics)
+        if plots:
+            plot_diagnostics(stage, diagnostics, outcome.summary, window)
+        save_run(outcome, request, stage)
     return outcome, diagnostics, out_dir
 
 

@@ -13,10 +13,20 @@ from typing import Any
 
 import numpy as np
 
+from resadapt.errors import ConfigError
 from resadapt.experiments.artifacts import fresh_dir, write_json, write_series
 from resadapt.experiments.config import apply_overrides, to_dict
 from resadapt.robots import get_robot
 from resadapt.sim.loop import LoopResult, run_loop
+
+# Sane limits, checked before anything is built: the series of an hour of simulated time at
+# 1 kHz already fill gigabytes, a run shorter than 10 ms has no step to summarise, and a
+# learner window of more than 10^5 samples (the paper's is 100) is a typo that would try to
+# allocate its buffer all the same. Seeds are what numpy's SeedSequence takes.
+MIN_DURATION_S = 0.01
+MAX_DURATION_S = 3600.0
+MAX_LEARNER_WINDOW = 100_000
+MAX_SEED = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -48,11 +58,26 @@ def resolve(request: RunRequest):
     duration = request.duration_s
     if duration is None:
         duration = scenario.duration_s or spec.default_duration_s
-    if not (duration > 0 and math.isfinite(duration)):
-        from resadapt.errors import ConfigError
-
-        raise ConfigError(f"bad duration {duration!r}; expected a positive number of seconds")
+    if not (MIN_DURATION_S <= duration <= MAX_DURATION_S):  # also refuses NaN
+        raise ConfigError(f"bad duration {duration!r}; expected seconds in "
+                          f"[{MIN_DURATION_S:g}, {MAX_DURATION_S:g}]")
+    seed = request.seed
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not (
+            0 <= seed <= MAX_SEED):
+        raise ConfigError(f"bad seed {seed!r}; expected an integer in [0, 2^63 - 1]")
+    _check_learner(config)
     return spec, scenario, config, float(duration)
+
+
+def _check_learner(config: Any) -> None:
+    """The learner's window, which sizes a buffer allocated when the robot is built."""
+    learner = getattr(config, "learner", None)
+    window = getattr(learner, "window", None)
+    if window is None or getattr(learner, "method", "window") != "window":
+        return
+    if not (1 <= window <= MAX_LEARNER_WINDOW):
+        raise ConfigError(f"bad value {window!r} for learner.window; expected an integer in "
+                          f"[1, {MAX_LEARNER_WINDOW}]")
 
 
 def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
@@ -62,7 +87,7 @@ def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
     robot, before the first step (e.g. to attach a video renderer to ``robot.model``).
     """
     spec, scenario, config, duration = resolve(request)
-    robot = spec.build(config, request.controller, request.seed)
+    robot = build_robot(spec, config, request)
     if on_build is not None:
         on_build(robot)
     loop = run_loop(robot, duration, on_step=on_step)
@@ -95,6 +120,22 @@ def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
     if breakdown:  # only for robots run with ``profile=true``
         summary["timing"]["breakdown_us"] = breakdown
     return RunOutcome(summary, loop.series, config, robot, loop)
+
+
+def build_robot(spec, config, request: RunRequest):
+    """``spec.build``; a config that passed every check and still cannot be built (MuJoCo
+    refuses the model, a matrix is singular) is the caller's setting, so ConfigError. Other
+    exceptions are bugs and keep their traceback."""
+    from resadapt.errors import ResadaptError
+
+    try:
+        return spec.build(config, request.controller, request.seed)
+    except ResadaptError:
+        raise
+    except (ValueError, ArithmeticError) as exc:  # MuJoCo's compiler, singular matrices
+        detail = " ".join(str(exc).split()) or type(exc).__name__
+        settings = ", ".join(f"{k}={v}" for k, v in request.overrides.items()) or "defaults"
+        raise ConfigError(f"cannot build {spec.name} with {settings}: {detail[:200]}") from exc
 
 
 def _round(value: Any) -> Any:

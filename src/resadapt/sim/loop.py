@@ -20,6 +20,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from resadapt.errors import ConfigError
+
+# The recorded series of one run are held in memory until it ends; more than this is a
+# duration typo, refused before the buffers are allocated.
+MAX_SERIES_BYTES = 2 * 2**30
+
 
 class Robot(Protocol):
     """What the loop and the tools around it (summaries, videos, profiling) read of a robot.
@@ -71,6 +77,13 @@ class Recorder:
     def append(self, record: dict[str, np.ndarray | float]) -> None:
         n = self.n
         if n == 0:
+            widths = [np.asarray(v, dtype=float).size for v in record.values()]
+            needed = 8 * self.capacity * sum(widths)
+            if needed > MAX_SERIES_BYTES:
+                raise ConfigError(
+                    f"the run's series would need {needed / 2**30:.1f} GiB "
+                    f"({self.capacity} steps x {sum(widths)} channels), more than "
+                    f"{MAX_SERIES_BYTES / 2**30:.0f} GiB; shorten --duration")
             for key, value in record.items():
                 arr = np.asarray(value, dtype=float)
                 self._data[key] = np.full((self.capacity, *arr.shape), np.nan)
@@ -105,6 +118,9 @@ def run_loop(
 ) -> LoopResult:
     """Run ``robot`` for ``duration_s`` of simulated time, or until it falls."""
     n_total = int(round(duration_s / robot.control_period_s))
+    if n_total < 1:
+        raise ConfigError(f"duration {duration_s!r} s is shorter than one control period "
+                          f"({robot.control_period_s} s)")
     recorder = Recorder(n_total)
     step_us = np.empty(n_total)
     reason: str | None = None

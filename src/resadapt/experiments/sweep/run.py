@@ -11,7 +11,13 @@ from pathlib import Path
 from typing import Any
 
 from resadapt.errors import ConfigError
-from resadapt.experiments.artifacts import RunFolderError, fresh_dir, read_json, write_json
+from resadapt.experiments.artifacts import (
+    RunFolderError,
+    check_out_dir,
+    fresh_dir,
+    read_json,
+    write_json,
+)
 from resadapt.experiments.progress import Progress
 from resadapt.experiments.sweep.executors import RAY_HINT, _run_local, _run_ray, _run_serial
 from resadapt.experiments.sweep.spec import TIMING_COLUMNS, Cell, SweepSpec, load_spec
@@ -104,9 +110,8 @@ def run_sweep(
     if executor not in ("local", "ray", "serial"):
         raise ConfigError(f"unknown executor {executor!r}; valid: local, ray")
     cells = list(cells) if cells is not None else spec.cells()
-    workers = workers or os.cpu_count() or 1
-    if workers < 1:
-        raise ConfigError(f"bad --workers {workers}; expected at least 1")
+    _check_workers(workers)
+    workers = workers if workers is not None else os.cpu_count() or 1
     metric_names = tuple(get_robot(spec.robot).metric_names)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -165,8 +170,16 @@ def run_sweep(
     return SweepResult(out_dir, len(cells), len(rows) - n_failed, n_failed, skipped)
 
 
+def _check_workers(workers: int | None) -> None:
+    if workers is not None and (isinstance(workers, bool) or workers < 1):
+        raise ConfigError(f"bad --workers {workers}; expected at least 1")
+
+
 def run_sweep_command(args) -> int:
     """``resadapt sweep``: 0 all cells ok, 1 some cells failed (see the table), 2 bad spec."""
+    _check_workers(args.workers)
+    if args.out is not None:
+        check_out_dir(args.out, reuse=(MANIFEST, TABLE))
     spec, cells = load_spec(args.spec)
     if args.address and args.executor != "ray":
         raise ConfigError("--address only applies to --executor ray")
@@ -176,6 +189,7 @@ def run_sweep_command(args) -> int:
         except ImportError:
             raise ConfigError(RAY_HINT) from None
     out_dir = args.out or default_sweep_dir(spec.name)
+    check_out_dir(out_dir, reuse=(MANIFEST, TABLE))
     quiet = args.quiet
     print(f"sweep {spec.name}: {len(cells)} cells ({args.executor}) -> {out_dir}",
           file=sys.stderr)

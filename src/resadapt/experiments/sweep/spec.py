@@ -22,6 +22,10 @@ SPEC_KEYS = ("name", "description", "robot", "controllers", "scenarios", "seeds"
 TIMING_COLUMNS = ("wall_s", "realtime_factor", "control_step_us_median", "control_step_us_p99")
 
 
+# More cells than this is a grid typo: resolving them alone would take minutes and gigabytes.
+MAX_CELLS = 100_000
+
+
 class SweepSpecError(ConfigError):
     """A sweep spec that cannot run: bad TOML, unknown key, or a cell that does not resolve."""
 
@@ -207,12 +211,10 @@ def parse_spec(raw: Mapping[str, Any], source: str = "sweep spec") -> SweepSpec:
         raise SweepSpecError(f"{src}: {exc}") from None
     scenarios: tuple[str | None, ...] = _str_list(raw, "scenarios", src) or (None,)
     seeds = raw.get("seeds", [0])
-    if isinstance(seeds, int) and not isinstance(seeds, bool):
-        seeds = [seeds]
     if not (isinstance(seeds, list) and seeds
             and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)):
-        raise SweepSpecError(f"{src}: seeds must be a non-empty list of integers >= 0, "
-                             f"got {seeds!r}")
+        raise SweepSpecError(f"{src}: seeds must be a non-empty list of integers >= 0 "
+                             f"(e.g. seeds = [0, 1]), got {seeds!r}")
     duration = raw.get("duration")
     if duration is not None:
         if (isinstance(duration, bool) or not isinstance(duration, (int, float))
@@ -277,6 +279,12 @@ def parse_spec(raw: Mapping[str, Any], source: str = "sweep spec") -> SweepSpec:
                                      ) from None
     if cases and "case" in grid:
         raise SweepSpecError(f"{src}: [grid] key 'case' clashes with the [cases] column")
+    n_cells = len(scenarios) * max(len(cases), 1) * len(controllers or ("",)) * len(seeds)
+    for values in grid.values():
+        n_cells *= len(values)
+    if n_cells > MAX_CELLS:
+        raise SweepSpecError(f"{src}: {n_cells:.3g} cells, more than {MAX_CELLS}; split the "
+                             "sweep into smaller specs")
     return SweepSpec(robot=robot, name=name, controllers=controllers, scenarios=scenarios,
                      seeds=tuple(seeds), duration_s=duration, fixed=fixed, grid=grid,
                      address=address, description=str(description), source=src, cases=cases)

@@ -10,6 +10,8 @@ from resadapt.learning.settings import LearnerConfig
 from resadapt.robots.spec import Scenario, validate_min_gain_ratio
 from resadapt.sim.faults import FaultConfig
 
+N_JOINTS = 2
+
 
 @dataclass(frozen=True)
 class PayloadConfig:
@@ -27,6 +29,14 @@ class ReferenceConfig:
     center_rad: tuple[float, ...] = field(default=(-0.8, 1.2), metadata={"help": "[rad]"})
     amplitude_rad: tuple[float, ...] = field(default=(0.6, 0.8), metadata={"help": "[rad]"})
     frequency_hz: tuple[float, ...] = field(default=(0.5, 0.7), metadata={"help": "[Hz]"})
+
+    @staticmethod
+    def _two_finite(value: tuple[float, ...], key: str) -> None:
+        if len(value) != N_JOINTS or not all(math.isfinite(v) for v in value):
+            raise ConfigError(f"bad value {value!r} for {key}; expected {N_JOINTS} finite "
+                              "numbers, one per joint, e.g. 0.6,0.8")
+
+    validate_center_rad = validate_amplitude_rad = validate_frequency_hz = _two_finite
 
 
 @dataclass(frozen=True)
@@ -51,6 +61,30 @@ class ArmConfig:
     )
 
     validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)
+
+    @staticmethod
+    def validate_mass_scale(value: float, key: str) -> None:
+        if not (0.0 < value < math.inf):  # a massless link has no inertia to simulate
+            raise ConfigError(f"bad value {value!r} for {key}; expected a finite number > 0")
+
+    @staticmethod
+    def validate_torque_limit(value: float, key: str) -> None:
+        if not value > 0.0:
+            raise ConfigError(f"bad value {value!r} for {key}; expected > 0 N m (inf allowed)")
+
+    # Any finite gain is accepted, negative ones too: an unstable law is the run's outcome
+    # (reported as a fall), not a typo the parser can tell.
+    @staticmethod
+    def validate_kp(value: float, key: str) -> None:
+        if not math.isfinite(value):
+            raise ConfigError(f"bad value {value!r} for {key}; expected a finite number")
+
+    validate_kd = validate_kp
+
+    @staticmethod
+    def validate_sensor_noise(value: float, key: str) -> None:
+        if not (0.0 <= value < math.inf):
+            raise ConfigError(f"bad value {value!r} for {key}; expected a finite std >= 0")
 
 
 def default_config() -> ArmConfig:

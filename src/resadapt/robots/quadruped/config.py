@@ -24,6 +24,20 @@ from .constants import TORQUE_LIMIT_NM
 # (scatter k sigma^2 = ridge); see docs/quadruped.md.
 DEFAULT_RIDGE = 100.0
 
+# More physics steps per control step than this is a typo, not a setting (each one is a
+# MuJoCo step; the default is 2).
+MAX_SUBSTEPS = 100
+
+
+def _positive(value: float, key: str) -> None:
+    if not (0.0 < value < math.inf):
+        raise ConfigError(f"bad value {value!r} for {key}; expected a finite number > 0")
+
+
+def _non_negative(value: float, key: str) -> None:
+    if not (0.0 <= value < math.inf):
+        raise ConfigError(f"bad value {value!r} for {key}; expected a finite number >= 0")
+
 
 @dataclass(frozen=True)
 class PayloadConfig:
@@ -110,8 +124,18 @@ class StanceGains:
     def _six(value, key):
         if len(value) != 6:
             raise ConfigError(f"bad value for {key}: needs 6 numbers, got {len(value)}")
+        if not all(0.0 <= v < math.inf for v in value):
+            raise ConfigError(f"bad value {value!r} for {key}: needs 6 finite numbers >= 0")
 
     validate_kp = validate_kd = validate_max_accel = validate_q_weight = _six
+    validate_r_weight = validate_mu = validate_fz_max_ratio = staticmethod(_positive)
+    validate_fz_min_ratio = staticmethod(_non_negative)
+
+    def check(self, prefix: str = "") -> None:
+        if self.fz_min_ratio > self.fz_max_ratio:
+            raise ConfigError(
+                f"bad value {self.fz_min_ratio!r} for {prefix}fz_min_ratio; expected at most "
+                f"{prefix}fz_max_ratio ({self.fz_max_ratio!r})")
 
 
 @dataclass(frozen=True)
@@ -124,6 +148,15 @@ class GaitConfig:
     raibert_gain: float = field(default=0.03, metadata={"help": "foot placement gain [s]"})
     swing_kp: float = field(default=100.0, metadata={"help": "swing joint stiffness [N m/rad]"})
     swing_kd: float = field(default=2.0, metadata={"help": "swing joint damping [N m s/rad]"})
+
+    validate_period = staticmethod(_positive)
+    validate_swing_height = validate_raibert_gain = staticmethod(_non_negative)
+    validate_swing_kp = validate_swing_kd = staticmethod(_non_negative)
+
+    @staticmethod
+    def validate_duty(value, key):
+        if not (0.0 < value < 1.0):
+            raise ConfigError(f"bad value {value!r} for {key}; expected a fraction in (0, 1)")
 
 
 @dataclass(frozen=True)
@@ -180,8 +213,12 @@ class QuadrupedConfig:
 
     @staticmethod
     def validate_substeps(value, key):
-        if value < 1:
-            raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 1")
+        if not (1 <= value <= MAX_SUBSTEPS):
+            raise ConfigError(
+                f"bad value {value!r} for {key}; expected an integer in [1, {MAX_SUBSTEPS}]")
+
+    validate_friction = validate_height = staticmethod(_positive)
+    validate_sensor_noise = staticmethod(_non_negative)
 
     @staticmethod
     def validate_torque_limit(value, key):

@@ -1,0 +1,154 @@
+"""Bad input is refused up front: exit 2, one line naming the problem, no traceback, nothing
+written. Run in-process through ``resadapt.cli.main`` (an uncaught exception fails the test,
+which is what a traceback would be), so each case costs a config check, not a simulation."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from resadapt.cli import main
+
+SPEC_OK = 'robot = "arm"\nseeds = [0]\nduration = 0.05\n[grid]\n"payload.mass" = [0, 1]\n'
+
+
+def _read_only_dir(tmp_path: Path) -> Path:
+    """A folder nothing can be created in: chmod 555, or (as root, whom modes do not stop)
+    /sys, which refuses new entries to everyone."""
+    if os.geteuid() == 0:
+        return Path("/sys")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    return ro
+
+
+def _out_cases(tmp_path: Path) -> dict[str, tuple[Path, str]]:
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder\n")
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine\n")
+    return {
+        "file": (afile, "is a file"),
+        "under-file": (afile / "run", "which is a file"),
+        "read-only": (_read_only_dir(tmp_path) / "run", "cannot be written"),
+        "foreign-folder": (other, "other files in it"),
+    }
+
+
+def _refused(args, capsys, fragment: str) -> str:
+    rc = main([str(a) for a in args])
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2, err
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    assert fragment in lines[0], lines[0]
+    return lines[0]
+
+
+def _entries(path: Path) -> set[str]:
+    return {p.name for p in path.iterdir()}
+
+
+@pytest.mark.parametrize("case", ["file", "under-file", "read-only", "foreign-folder"])
+@pytest.mark.parametrize("command", ["run", "sweep", "demo", "diagnose"])
+def test_bad_out_refused_before_any_work(command, case, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    out, fragment = _out_cases(tmp_path)[case]
+    spec = tmp_path / "ok.toml"
+    spec.write_text(SPEC_OK)
+    before = _entries(tmp_path)
+    args = {
+        "run": ["run", "arm", "--duration", "0.05", "--no-plots"],
+        "sweep": ["sweep", spec, "--workers", "1", "--quiet"],
+        "demo": ["demo", "--robot", "arm", "--duration", "0.05", "--no-video"],
+        "diagnose": ["diagnose", "arm", "--duration", "0.05"],
+    }[command]
+    if command == "sweep" and case == "foreign-folder":
+        fragment = "other files in it"
+    _refused([*args, "--out", out], capsys, fragment)
+    assert _entries(tmp_path) == before  # nothing written (no runs/, no partial folder)
+    if case == "foreign-folder":
+        assert _entries(out) == {"notes.txt"}
+
+
+BAD_RUNS = [
+    (["--seed", "-1"], "bad seed -1"),
+    (["--duration", "1e9"], "bad duration"),
+    (["--duration", "0.0001"], "bad duration"),
+    (["--duration", "nan"], "bad duration"),
+    (["--set", "mass_scale=0"], "mass_scale"),
+    (["--set", "mass_scale=inf"], "mass_scale"),
+    (["--set", "reference.amplitude_rad=1,2,3"], "reference.amplitude_rad"),
+    (["--set", "reference.center_rad=1"], "reference.center_rad"),
+    (["--set", "learner.window=1000000000"], "learner.window"),
+    (["--set", "learner.window=0"], "learner.window"),
+    (["--set", "torque_limit=0"], "torque_limit"),
+    (["--set", "torque_limit=-5"], "torque_limit"),
+    (["--set", "sensor_noise=-1"], "sensor_noise"),
+    (["--set", "kp=inf"], "kp"),
+]
+BAD_QUADRUPED = [
+    ("friction=0", "friction"),
+    ("gains.mu=-0.1", "gains.mu"),
+    ("gains.r_weight=-1", "gains.r_weight"),
+    ("gains.fz_min_ratio=100", "fz_max_ratio"),
+    ("sensor_noise=-1", "sensor_noise"),
+    ("substeps=1000000000", "substeps"),
+    ("gait.duty=1.5", "gait.duty"),
+]
+
+
+@pytest.mark.parametrize("args,fragment", BAD_RUNS, ids=lambda v: str(v))
+def test_bad_arm_run_refused(args, fragment, tmp_path, capsys):
+    out = tmp_path / "run"
+    _refused(["run", "arm", "--out", out, *args], capsys, fragment)
+    assert not out.exists() and _entries(tmp_path) == set()
+
+
+@pytest.mark.parametrize("setting,fragment", BAD_QUADRUPED, ids=lambda v: str(v))
+def test_bad_quadruped_settings_refused(setting, fragment, tmp_path, capsys):
+    out = tmp_path / "run"
+    _refused(["run", "quadruped", "--out", out, "--set", setting], capsys, fragment)
+    assert _entries(tmp_path) == set()
+
+
+def test_setting_order_does_not_matter_for_cross_field_rules(tmp_path, capsys):
+    rc = main(["run", "quadruped", "--duration", "0.02", "--no-plots", "--quiet",
+               "--out", str(tmp_path / "r"), "--set", "gains.fz_min_ratio=12",
+               "--set", "gains.fz_max_ratio=20"])
+    assert rc == 0, capsys.readouterr().err
+
+
+def test_biped_friction_and_torque_limit_refused(tmp_path, capsys):
+    _refused(["run", "biped", "--out", tmp_path / "r", "--set", "friction=0"], capsys,
+             "friction")
+    _refused(["run", "biped", "--out", tmp_path / "r", "--set", "torque_limit=0"], capsys,
+             "torque_limit")
+
+
+@pytest.mark.parametrize(
+    "spec_text,extra,fragment",
+    [
+        ('robot = "arm"\nseeds = 0\n', [], "seeds must be a non-empty list"),
+        (SPEC_OK, ["--workers", "0"], "bad --workers 0"),
+        ('robot = "arm"\nduration = 0.05\n[grid]\n"learner.window" = [10, 0]\n', [],
+         "learner.window"),
+        ('robot = "arm"\n[grid]\n' + "".join(
+            f'"{k}" = [{", ".join(str(i + 1) for i in range(10))}]\n'
+            for k in ("payload.mass", "kp", "kd", "sensor_noise", "mass_scale", "learner.ridge",
+                      "learner.window", "torque_limit", "learner.min_samples")),
+         [], "more than 100000"),
+    ],
+    ids=["seeds-int", "workers-0", "bad-cell", "1e9-cells"],
+)
+def test_bad_sweep_refused_before_any_cell(spec_text, extra, fragment, tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text(spec_text)
+    out = tmp_path / "sweep"
+    _refused(["sweep", spec, "--out", out, "--quiet", *extra], capsys, fragment)
+    assert not out.exists()
