@@ -35,6 +35,7 @@ class _HelpFormatter(argparse.HelpFormatter):
 
 def _build_parser() -> argparse.ArgumentParser:
     from resadapt.experiments.demo import DEMO_DURATION_S, DEMO_ROBOT, DEMO_SCENARIO
+    from resadapt.experiments.run import add_request_arguments
     from resadapt.robots import ROBOT_NAMES
 
     p = _Parser(prog="resadapt", description=__doc__.splitlines()[0],
@@ -46,18 +47,8 @@ def _build_parser() -> argparse.ArgumentParser:
                               formatter_class=_HelpFormatter)
 
     r = command("run", "run one robot/controller/scenario")
-    r.add_argument("robot", choices=ROBOT_NAMES)
-    # Each robot names its own controllers (RobotSpec.controllers); the request is checked
-    # against them before anything is built, so no global choices here.
-    r.add_argument("--controller", default="residual",
-                   help="the robot's controller (see `resadapt scenarios ROBOT`)")
-    r.add_argument("--scenario", default=None,
-                   help="named scenario (see `resadapt scenarios`); default: the robot's")
-    r.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key (repeatable), e.g. payload.mass=10")
-    r.add_argument("--duration", type=float, default=None,
-                   help="simulated seconds; default: the scenario's or the robot's length")
-    r.add_argument("--seed", type=int, default=0, help="seed of noise and faults")
+    add_request_arguments(r, controller_help="the robot's controller (see `resadapt scenarios "
+                                             "ROBOT`)", set_example="payload.mass=10")
     r.add_argument("--out", type=Path, default=None, help="run folder (default runs/<name>)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON (last line)")
     r.add_argument("--video", action="store_true", help="render an MP4 (needs MUJOCO_GL=egl)")
@@ -106,21 +97,19 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args) -> int:
-    from resadapt.experiments.artifacts import check_out_dir, dumps, staged_dir
-    from resadapt.experiments.config import parse_set_arguments
-    from resadapt.experiments.run import RunRequest, default_run_dir, execute, resolve, save_run
-
-    request = RunRequest(
-        robot=args.robot,
-        controller=args.controller,
-        scenario=args.scenario,
-        overrides=parse_set_arguments(args.sets),
-        duration_s=args.duration,
-        seed=args.seed,
+    from resadapt.experiments.artifacts import RUN_FILES, check_out_dir, dumps, staged_dir
+    from resadapt.experiments.run import (
+        default_run_dir,
+        execute,
+        request_from_arguments,
+        resolve,
+        save_run,
     )
+
+    request = request_from_arguments(args)
     _, scenario, _, _ = resolve(request)  # validate before any work
     out_dir = args.out or default_run_dir(request, scenario.name)
-    check_out_dir(out_dir)
+    check_out_dir(out_dir, reuse=RUN_FILES)  # before any simulation
     outcome = execute(request)
     # Everything goes into a staging folder that replaces out_dir in one rename: a kill at any
     # point leaves the complete old run or the complete new one.

@@ -4,9 +4,15 @@ which is what a traceback would be), so each case costs a config check, not a si
 
 from __future__ import annotations
 
+import json
 import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from resadapt.cli import main
@@ -152,3 +158,70 @@ def test_bad_sweep_refused_before_any_cell(spec_text, extra, fragment, tmp_path,
     out = tmp_path / "sweep"
     _refused(["sweep", spec, "--out", out, "--quiet", *extra], capsys, fragment)
     assert not out.exists()
+
+
+# -- run folders are never torn -------------------------------------------------------------
+
+def _cli(*args, cwd=None) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "resadapt", *map(str, args)], cwd=cwd,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _run_folder(path: Path) -> tuple[int, float, int]:
+    """(seed, duration) as config.json and summary.json both say them, and the series length;
+    fails if the two files disagree."""
+    config = json.loads((path / "config.json").read_text())
+    summary = json.loads((path / "summary.json").read_text())
+    assert (config["seed"], config["duration_s"]) == (summary["seed"], summary["duration_s"])
+    with np.load(path / "series.npz") as npz:
+        n = len(npz["t"])
+    return config["seed"], config["duration_s"], n
+
+
+def test_sigkill_while_writing_leaves_the_complete_old_run(tmp_path):
+    out = tmp_path / "X"
+    assert main(["run", "arm", "--duration", "0.5", "--seed", "0", "--quiet",
+                 "--out", str(out)]) == 0
+    old = _run_folder(out)
+    assert old == (0, 0.5, 500)
+    assert (out / "timeseries.png").exists()
+    # The issue's sequence: a second run on X killed right after its config.json is written.
+    proc = _cli("run", "arm", "--duration", "3", "--seed", "5", "--out", out, cwd=tmp_path)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if any(tmp_path.glob(".X.tmp-*/config.json")):
+            break
+        time.sleep(0.005)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert _run_folder(out) == old  # still the complete old run, nothing of the new one
+    assert main(["report", str(out)]) == 0
+    # The next writer replaces it whole and cleans the killed run's staging folder.
+    assert main(["run", "biped", "--duration", "0.05", "--seed", "5", "--quiet", "--no-plots",
+                 "--out", str(out)]) == 0
+    assert _run_folder(out) == (5, 0.05, 50)
+    assert not (out / "timeseries.png").exists()  # no stale file of the arm run
+    assert not list(tmp_path.glob(".X.*")), list(tmp_path.iterdir())
+
+
+def test_run_out_refuses_a_sweep_folder(tmp_path, capsys):
+    spec = tmp_path / "ok.toml"
+    spec.write_text(SPEC_OK)
+    sweep = tmp_path / "sweep"
+    assert main(["sweep", str(spec), "--out", str(sweep), "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    before = sorted(p.name for p in sweep.iterdir())
+    _refused(["run", "arm", "--duration", "0.05", "--out", sweep], capsys, "other files in it")
+    assert sorted(p.name for p in sweep.iterdir()) == before
+
+
+def test_failed_run_leaves_no_staging_folder(tmp_path, monkeypatch):
+    from resadapt.experiments import plots
+
+    def boom(*_a, **_k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "plot_run", boom)
+    assert main(["run", "arm", "--duration", "0.05", "--out", str(tmp_path / "X")]) == 130
+    assert list(tmp_path.iterdir()) == []

@@ -118,6 +118,7 @@ def read_series(path: Path) -> dict[str, np.ndarray]:
 # Files whose presence makes a folder one of ours (a run, a sweep or a demo), so that writing
 # over it loses nothing the user did not make with resadapt.
 OUR_FILES = ("summary.json", "config.json", "table.jsonl", "spec.toml", "report.md")
+RUN_FILES = ("summary.json", "config.json")  # a run folder: what `resadapt run` may replace
 
 
 def _first_existing(path: Path) -> Path:

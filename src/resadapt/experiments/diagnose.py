@@ -37,8 +37,22 @@ from typing import Any
 import numpy as np
 
 from resadapt.errors import ConfigError, ResadaptError
-from resadapt.experiments.artifacts import check_out_dir, fresh_dir, staged_dir, write_series
-from resadapt.experiments.run import RunOutcome, RunRequest, execute, resolve, save_run
+from resadapt.experiments.artifacts import (
+    RUN_FILES,
+    check_out_dir,
+    fresh_dir,
+    staged_dir,
+    write_series,
+)
+from resadapt.experiments.run import (
+    RunOutcome,
+    RunRequest,
+    add_request_arguments,
+    execute,
+    request_from_arguments,
+    resolve,
+    save_run,
+)
 
 __all__ = ["NothingToDiagnoseError", "ResidualRecorder", "add_arguments", "diagnose",
            "diagnose_command", "parse_window"]
@@ -189,7 +203,7 @@ def diagnose(request: RunRequest, out_dir: Path | None = None,
     if out_dir is None:
         out_dir = fresh_dir(Path("runs"), f"diagnose-{request.robot}-{request.controller}-"
                                           f"{scenario.name}-s{request.seed}")
-    out_dir = check_out_dir(out_dir)
+    out_dir = check_out_dir(out_dir, reuse=RUN_FILES)
     recorders: list[ResidualRecorder] = []
 
     def on_build(robot) -> None:
@@ -307,18 +321,8 @@ def _spans(t: np.ndarray, flag: np.ndarray, dt: float) -> list[tuple[float, floa
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The verb's options (the same names as ``resadapt run``'s)."""
-    from resadapt.robots import ROBOT_NAMES
-
-    parser.add_argument("robot", choices=ROBOT_NAMES)
-    parser.add_argument("--controller", default="residual",
-                        help="the robot's controller; it must have a residual step")
-    parser.add_argument("--scenario", default=None,
-                        help="named scenario (see `resadapt scenarios`); default: the robot's")
-    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config key (repeatable), e.g. learner.window=10")
-    parser.add_argument("--duration", type=float, default=None,
-                        help="simulated seconds; default: the scenario's or the robot's length")
-    parser.add_argument("--seed", type=int, default=0, help="seed of noise and faults")
+    add_request_arguments(parser, controller_help="the robot's controller; it must have a "
+                                                  "residual step", set_example="learner.window=10")
     parser.add_argument("--out", type=Path, default=None,
                         help="run folder (default runs/diagnose-<name>)")
     parser.add_argument("--window", default=None, metavar="T0,T1",
@@ -328,12 +332,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def diagnose_command(args) -> int:
     """``resadapt diagnose``: run, record, write the folder, print one line."""
-    from resadapt.experiments.config import parse_set_arguments
-
     window = parse_window(args.window)
-    request = RunRequest(robot=args.robot, controller=args.controller, scenario=args.scenario,
-                         overrides=parse_set_arguments(args.sets), duration_s=args.duration,
-                         seed=args.seed)
+    request = request_from_arguments(args)
     outcome, _, out_dir = diagnose(request, args.out, window)
     s, diag = outcome.summary, outcome.summary["diagnosis"]
     status = f"fell at {s['survived_s']:.2f} s" if s["fell"] else f"ran {s['survived_s']:.2f} s"
