@@ -15,8 +15,8 @@ import numpy as np
 
 from resadapt.errors import ConfigError
 from resadapt.experiments.artifacts import fresh_dir, write_json, write_series
-from resadapt.experiments.config import apply_overrides, to_dict
-from resadapt.robots import get_robot
+from resadapt.experiments.config import apply_overrides, parse_set_arguments, to_dict
+from resadapt.robots import ROBOT_NAMES, get_robot
 from resadapt.sim.loop import LoopResult, run_loop
 
 # Sane limits, checked before anything is built: the series of an hour of simulated time at
@@ -37,6 +37,30 @@ class RunRequest:
     overrides: dict[str, Any] = field(default_factory=dict)
     duration_s: float | None = None
     seed: int = 0
+
+
+def add_request_arguments(parser, controller_help: str, set_example: str) -> None:
+    """The options that name one run, the same in every verb that runs one (``resadapt run``,
+    ``resadapt diagnose``): robot, ``--controller``, ``--scenario``, ``--set``, ``--duration``,
+    ``--seed``; :func:`request_from_arguments` turns them into a :class:`RunRequest`."""
+    parser.add_argument("robot", choices=ROBOT_NAMES)
+    # Each robot names its own controllers (RobotSpec.controllers); the request is checked
+    # against them before anything is built, so no global choices here.
+    parser.add_argument("--controller", default="residual", help=controller_help)
+    parser.add_argument("--scenario", default=None,
+                        help="named scenario (see `resadapt scenarios`); default: the robot's")
+    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                        help=f"override a config key (repeatable), e.g. {set_example}")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated seconds; default: the scenario's or the robot's length")
+    parser.add_argument("--seed", type=int, default=0, help="seed of noise and faults")
+
+
+def request_from_arguments(args) -> RunRequest:
+    """The :class:`RunRequest` that the options of :func:`add_request_arguments` name."""
+    return RunRequest(robot=args.robot, controller=args.controller, scenario=args.scenario,
+                      overrides=parse_set_arguments(args.sets), duration_s=args.duration,
+                      seed=args.seed)
 
 
 @dataclass
