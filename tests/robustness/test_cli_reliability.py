@@ -225,3 +225,68 @@ def test_failed_run_leaves_no_staging_folder(tmp_path, monkeypatch):
     monkeypatch.setattr(plots, "plot_run", boom)
     assert main(["run", "arm", "--duration", "0.05", "--out", str(tmp_path / "X")]) == 130
     assert list(tmp_path.iterdir()) == []
+
+
+# -- divergence is a fall, with its reason; MuJoCo's warnings go into the summary -----------
+
+@pytest.mark.parametrize("setting,reason", [
+    ("kp=1e12", "diverged"),
+    ("kp=-100", "tracking diverged"),
+    ("sensor_noise=1e6", "diverged"),
+    ("reference.frequency_hz=1e6,1e6", ""),
+])
+def test_divergent_arm_runs_fall_with_a_reason(setting, reason, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "run"
+    assert main(["run", "arm", "--set", setting, "--duration", "1", "--json", "--no-plots",
+                 "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out.splitlines()[-1])
+    assert summary["fell"] and reason in summary["fall_reason"], summary["fall_reason"]
+    assert any(word in summary["fall_reason"] for word in ("diverged", "unstable"))
+    assert summary["survived_s"] < 1.0
+    assert "WARNING" not in captured.err  # MuJoCo's own printing is captured
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert json.loads((out / "summary.json").read_text())["fell"]
+
+
+def test_mujoco_instability_is_a_fall_and_its_warnings_are_in_the_summary(tmp_path, capsys,
+                                                                         monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "quadruped", "--set", "torque_limit=inf", "--set", "gait.swing_kp=1e9",
+                 "--duration", "0.5", "--json", "--no-plots", "--out", "q"]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out.splitlines()[-1])
+    assert summary["fell"]
+    assert summary["fall_reason"].startswith(("simulation unstable", "state diverged",
+                                              "torque diverged"))
+    assert any("unstable" in w for w in summary["sim_warnings"]) or "diverged" in summary[
+        "fall_reason"]
+    assert "WARNING" not in captured.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["q"]  # no MUJOCO_LOG.TXT
+
+
+def test_warning_handler_is_restored_after_a_run():
+    import mujoco
+
+    from resadapt.experiments.run import RunRequest, execute
+
+    before = mujoco.get_mju_user_warning()
+    execute(RunRequest("arm", "nominal", None, {"kp": "1e12"}, 0.01))
+    assert mujoco.get_mju_user_warning() is before
+
+
+def test_divergence_checks_of_the_loop():
+    from types import SimpleNamespace
+
+    from resadapt.sim.loop import divergence
+
+    def data(qpos=(0.0,), qvel=(0.0,), ctrl=(0.0,)):
+        return SimpleNamespace(qpos=np.array(qpos), qvel=np.array(qvel), ctrl=np.array(ctrl))
+
+    assert divergence(data()) is None
+    assert "non-finite" in divergence(data(qpos=(np.inf,)))
+    assert "non-finite" in divergence(data(qvel=(np.nan,)))
+    assert "non-finite" in divergence(data(ctrl=(np.nan,)))
+    assert "speed" in divergence(data(qvel=(-2e3,)))
+    assert "torque" in divergence(data(ctrl=(3.3e14,)))

@@ -17,7 +17,7 @@ from resadapt.errors import ConfigError
 from resadapt.experiments.artifacts import fresh_dir, write_json, write_series
 from resadapt.experiments.config import apply_overrides, parse_set_arguments, to_dict
 from resadapt.robots import ROBOT_NAMES, get_robot
-from resadapt.sim.loop import LoopResult, run_loop
+from resadapt.sim.loop import CapturedWarnings, LoopResult, run_loop
 
 # Sane limits, checked before anything is built: the series of an hour of simulated time at
 # 1 kHz already fill gigabytes, a run shorter than 10 ms has no step to summarise, and a
@@ -111,10 +111,11 @@ def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
     robot, before the first step (e.g. to attach a video renderer to ``robot.model``).
     """
     spec, scenario, config, duration = resolve(request)
-    robot = build_robot(spec, config, request)
-    if on_build is not None:
-        on_build(robot)
-    loop = run_loop(robot, duration, on_step=on_step)
+    with CapturedWarnings() as warnings:
+        robot = build_robot(spec, config, request)
+        if on_build is not None:
+            on_build(robot)
+        loop = run_loop(robot, duration, on_step=on_step, warnings=warnings)
     metrics = robot.metrics(loop.series)
     steps_us = loop.control_step_us
     summary = {
@@ -139,6 +140,7 @@ def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
         "qp_failures": int(robot.qp_failures),
         "rejected_samples": int(robot.rejected_samples),
         "sensor_faults": int(robot.sensor_faults),
+        "sim_warnings": warnings.summary(),
     }
     breakdown = robot.timing_breakdown_us()
     if breakdown:  # only for robots run with ``profile=true``

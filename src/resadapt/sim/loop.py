@@ -13,6 +13,7 @@ and times ``control()`` alone, which is the figure a real robot's loop budget ca
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,6 +26,66 @@ from resadapt.errors import ConfigError
 # The recorded series of one run are held in memory until it ends; more than this is a
 # duration typo, refused before the buffers are allocated.
 MAX_SERIES_BYTES = 2 * 2**30
+
+# Beyond these the simulation has diverged, whatever the robot: no joint or body of ours moves
+# at 1000 rad/s or m/s, no motor gives 10^5 N m.
+MAX_SPEED = 1e3
+MAX_ACTUATION = 1e5
+
+
+class CapturedWarnings:
+    """``with CapturedWarnings() as w:``: MuJoCo's warnings ("Nan, Inf or huge value in QACC
+    ...") go to ``w.messages`` ({text: count}) instead of the terminal and MUJOCO_LOG.TXT in
+    the working directory; the run's summary reports them (``sim_warnings``)."""
+
+    def __init__(self):
+        self.messages: dict[str, int] = {}
+        self.unstable: str | None = None  # the first "simulation is unstable" warning
+
+    def _handle(self, text: str) -> None:
+        text = " ".join(str(text).split())
+        if text.startswith("WARNING: "):
+            text = text[len("WARNING: "):]
+        # "... Time = 0.0310." differs every time: count the message, keep the first time
+        key = text.split(" Time = ")[0]
+        self.messages[key] = self.messages.get(key, 0) + 1
+        if self.unstable is None and "unstable" in text:
+            self.unstable = key  # MuJoCo has reset the state: what follows is not the run
+
+    def __enter__(self) -> CapturedWarnings:
+        import mujoco
+
+        self._previous = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import mujoco
+
+        mujoco.set_mju_user_warning(self._previous)
+
+    def summary(self) -> list[str]:
+        return [f"{text} (x{n})" if n > 1 else text for text, n in self.messages.items()]
+
+
+def divergence(data) -> str | None:
+    """Why the MuJoCo state ``data`` is no longer a simulation of a robot, or None.
+
+    Non-finite or absurd velocities and motor inputs: without this, a run whose gains or
+    reference made it blow up would be summarised as if it had tracked (rms errors of 100 rad
+    reported as success).
+    """
+    qvel, ctrl = data.qvel, data.ctrl
+    # NaN fails every comparison, and a sum of positions with an inf or NaN is not finite
+    speed = float(np.abs(qvel).max()) if qvel.size else 0.0
+    effort = float(np.abs(ctrl).max()) if ctrl.size else 0.0
+    if not (math.isfinite(float(data.qpos.sum())) and speed == speed and effort == effort):
+        return "state diverged (non-finite)"
+    if speed > MAX_SPEED:
+        return f"state diverged (speed {speed:.3g} beyond {MAX_SPEED:g} rad/s or m/s)"
+    if effort > MAX_ACTUATION:
+        return f"torque diverged ({effort:.3g} N m beyond {MAX_ACTUATION:g} N m)"
+    return None
 
 
 class Robot(Protocol):
@@ -115,14 +176,20 @@ def run_loop(
     robot: Robot,
     duration_s: float,
     on_step: Callable[[int], None] | None = None,
+    warnings: CapturedWarnings | None = None,
 ) -> LoopResult:
-    """Run ``robot`` for ``duration_s`` of simulated time, or until it falls."""
+    """Run ``robot`` for ``duration_s`` of simulated time, or until it falls.
+
+    Besides the robot's own ``fall_reason``, a run ends as fallen when its MuJoCo state
+    diverges (:func:`divergence`) or MuJoCo calls it unstable (seen through ``warnings``).
+    """
     n_total = int(round(duration_s / robot.control_period_s))
     if n_total < 1:
         raise ConfigError(f"duration {duration_s!r} s is shorter than one control period "
                           f"({robot.control_period_s} s)")
     recorder = Recorder(n_total)
     step_us = np.empty(n_total)
+    data = getattr(robot, "data", None)  # the MuJoCo plant (test robots may have none)
     reason: str | None = None
     clock = time.perf_counter
     start = clock()
@@ -134,6 +201,10 @@ def run_loop(
         recorder.append(robot.record())
         robot.advance()
         reason = robot.fall_reason()
+        if reason is None and data is not None:
+            reason = divergence(data)
+        if reason is None and warnings is not None and warnings.unstable:
+            reason = f"simulation unstable (MuJoCo: {warnings.unstable})"
         if on_step is not None:
             on_step(i)
         if reason is not None:

@@ -23,6 +23,10 @@ from resadapt.robots.arm.scenarios import ArmConfig
 from resadapt.robots.spec import check_controller
 from resadapt.sim.faults import SampleAccounting, SensorGuard
 
+# A joint a full turn away from its reference is not being tracked any more: the run has
+# diverged, whatever its torques.
+MAX_TRACKING_ERROR_RAD = 2 * math.pi
+
 
 class ArmRobot(SampleAccounting):
     control_period_s = CONTROL_PERIOD_S
@@ -122,6 +126,11 @@ class ArmRobot(SampleAccounting):
     def fall_reason(self) -> str | None:
         if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
             return "state diverged (non-finite)"
+        rec = getattr(self, "_rec", None)
+        error = float(np.abs(rec["tracking_error"]).max()) if rec else 0.0
+        if not error <= MAX_TRACKING_ERROR_RAD:
+            return (f"tracking diverged (error {error:.3g} rad beyond "
+                    f"{MAX_TRACKING_ERROR_RAD:.3g} rad)")
         return None
 
     def metrics(self, series: dict[str, np.ndarray]) -> dict[str, float]:
