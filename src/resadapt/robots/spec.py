@@ -6,7 +6,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from resadapt.errors import ConfigError, UnknownChoiceError
+from resadapt.errors import UnknownChoiceError
 
 CONTROLLERS = ("nominal", "residual")
 
@@ -17,14 +17,6 @@ def check_controller(robot: str, controller: str, valid: tuple[str, ...] = CONTR
     if controller not in valid:
         raise UnknownChoiceError(f"{robot} controller", controller, valid)
     return controller
-
-
-def validate_min_gain_ratio(value: float, key: str) -> None:
-    """The robots' gain check (``min_gain_ratio``): below 1, the nominal gain's own ratio, or
-    -inf (off). Use as ``validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)``."""
-    if not (value < 1.0):  # also refuses NaN
-        raise ConfigError(f"bad value {value!r} for {key}; expected a number below 1 "
-                          "(the nominal gain's own ratio), or -inf to turn the check off")
 
 
 def imported_later(module: str, name: str) -> Callable[..., Any]:

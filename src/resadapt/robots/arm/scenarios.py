@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
-from resadapt.robots.spec import Scenario, validate_min_gain_ratio
+from resadapt.robots import validators as rules
+from resadapt.robots.spec import Scenario
 from resadapt.sim.faults import FaultConfig
 
 N_JOINTS = 2
@@ -60,17 +61,9 @@ class ArmConfig:
         metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
     )
 
-    validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)
-
-    @staticmethod
-    def validate_mass_scale(value: float, key: str) -> None:
-        if not (0.0 < value < math.inf):  # a massless link has no inertia to simulate
-            raise ConfigError(f"bad value {value!r} for {key}; expected a finite number > 0")
-
-    @staticmethod
-    def validate_torque_limit(value: float, key: str) -> None:
-        if not value > 0.0:
-            raise ConfigError(f"bad value {value!r} for {key}; expected > 0 N m (inf allowed)")
+    validate_min_gain_ratio = staticmethod(rules.min_gain_ratio)
+    validate_mass_scale = staticmethod(rules.positive)  # a massless link has no inertia
+    validate_torque_limit = staticmethod(rules.torque_limit)
 
     # Any finite gain is accepted, negative ones too: an unstable law is the run's outcome
     # (reported as a fall), not a typo the parser can tell.

@@ -6,25 +6,15 @@ Every leaf is a ``--set`` key, e.g. ``mass_scale=2``, ``clf.eps=0.02``, ``learne
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
-from resadapt.robots.spec import Scenario, validate_min_gain_ratio
+from resadapt.robots import validators as rules
+from resadapt.robots.spec import Scenario
 from resadapt.sim.faults import FaultConfig
 from resadapt.sim.push import PushConfig
-
-
-def _positive(value: float, key: str) -> None:
-    if not (value > 0.0 and math.isfinite(value)):
-        raise ConfigError(f"bad value {value!r} for {key}; expected a finite number > 0")
-
-
-def _non_negative(value: float, key: str) -> None:
-    if not (value >= 0.0 and math.isfinite(value)):
-        raise ConfigError(f"bad value {value!r} for {key}; expected a finite number >= 0")
 
 
 @dataclass(frozen=True)
@@ -41,9 +31,10 @@ class MassScaleConfig:
     left_femur: float = field(default=1.0, metadata={"help": "left femur x this"})
     left_tibia: float = field(default=1.0, metadata={"help": "left tibia x this"})
 
-    validate_all = validate_torso = validate_right_leg = validate_left_leg = staticmethod(_positive)
-    validate_right_femur = validate_right_tibia = staticmethod(_positive)
-    validate_left_femur = validate_left_tibia = staticmethod(_positive)
+    validate_all = validate_torso = validate_right_leg = validate_left_leg = staticmethod(
+        rules.positive)
+    validate_right_femur = validate_right_tibia = staticmethod(rules.positive)
+    validate_left_femur = validate_left_tibia = staticmethod(rules.positive)
 
     def body_scale(self) -> tuple[float, float, float, float, float]:
         """Factors for (torso, right_femur, right_tibia, left_femur, left_tibia)."""
@@ -79,9 +70,9 @@ class ClfConfig:
     )
     solver: Literal["daqp", "quadprog"] = field(default="daqp", metadata={"help": "QP solver"})
 
-    validate_eps = validate_rate_scale = validate_slack_weight = staticmethod(_positive)
+    validate_eps = validate_rate_scale = validate_slack_weight = staticmethod(rules.positive)
     validate_torque_weight = validate_accel_weight = validate_smooth_weight = staticmethod(
-        _non_negative)
+        rules.non_negative)
 
 
 @dataclass(frozen=True)
@@ -99,8 +90,8 @@ class SpeedConfig:
         default=0.1, metadata={"help": "bound on the swing-hip end offset [rad]"}
     )
 
-    validate_max_mps = validate_max_offset_rad = staticmethod(_positive)
-    validate_gain = staticmethod(_non_negative)
+    validate_max_mps = validate_max_offset_rad = staticmethod(rules.positive)
+    validate_gain = staticmethod(rules.non_negative)
 
 
 def _biped_learner() -> LearnerConfig:
@@ -162,19 +153,11 @@ class BipedConfig:
         metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
     )
 
-    validate_input_scale = validate_friction = staticmethod(_positive)
+    validate_input_scale = validate_friction = staticmethod(rules.positive)
 
-    @staticmethod
-    def validate_torque_limit(value: float, key: str) -> None:
-        if not value > 0.0:
-            raise ConfigError(f"bad value {value!r} for {key}; expected > 0 N m (inf allowed)")
-
-    validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)
-
-    @staticmethod
-    def validate_impact_skip_steps(value: int, key: str) -> None:
-        if value < 1:
-            raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 1")
+    validate_torque_limit = staticmethod(rules.torque_limit)
+    validate_min_gain_ratio = staticmethod(rules.min_gain_ratio)
+    validate_impact_skip_steps = staticmethod(rules.at_least_one)
 
     @staticmethod
     def validate_sample_cutoff_hz(value: float, key: str) -> None:

@@ -13,7 +13,7 @@ from typing import Literal
 
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
-from resadapt.robots.spec import validate_min_gain_ratio
+from resadapt.robots import validators as rules
 from resadapt.sim.faults import FaultConfig
 from resadapt.sim.push import PushConfig
 
@@ -28,15 +28,6 @@ DEFAULT_RIDGE = 100.0
 # MuJoCo step; the default is 2).
 MAX_SUBSTEPS = 100
 
-
-def _positive(value: float, key: str) -> None:
-    if not (0.0 < value < math.inf):
-        raise ConfigError(f"bad value {value!r} for {key}; expected a finite number > 0")
-
-
-def _non_negative(value: float, key: str) -> None:
-    if not (0.0 <= value < math.inf):
-        raise ConfigError(f"bad value {value!r} for {key}; expected a finite number >= 0")
 
 
 @dataclass(frozen=True)
@@ -128,8 +119,8 @@ class StanceGains:
             raise ConfigError(f"bad value {value!r} for {key}: needs 6 finite numbers >= 0")
 
     validate_kp = validate_kd = validate_max_accel = validate_q_weight = _six
-    validate_r_weight = validate_mu = validate_fz_max_ratio = staticmethod(_positive)
-    validate_fz_min_ratio = staticmethod(_non_negative)
+    validate_r_weight = validate_mu = validate_fz_max_ratio = staticmethod(rules.positive)
+    validate_fz_min_ratio = staticmethod(rules.non_negative)
 
     def check(self, prefix: str = "") -> None:
         if self.fz_min_ratio > self.fz_max_ratio:
@@ -149,9 +140,9 @@ class GaitConfig:
     swing_kp: float = field(default=100.0, metadata={"help": "swing joint stiffness [N m/rad]"})
     swing_kd: float = field(default=2.0, metadata={"help": "swing joint damping [N m s/rad]"})
 
-    validate_period = staticmethod(_positive)
-    validate_swing_height = validate_raibert_gain = staticmethod(_non_negative)
-    validate_swing_kp = validate_swing_kd = staticmethod(_non_negative)
+    validate_period = staticmethod(rules.positive)
+    validate_swing_height = validate_raibert_gain = staticmethod(rules.non_negative)
+    validate_swing_kp = validate_swing_kd = staticmethod(rules.non_negative)
 
     @staticmethod
     def validate_duty(value, key):
@@ -209,7 +200,7 @@ class QuadrupedConfig:
         if len(value) != 6 or not all(v > 0 and math.isfinite(v) for v in value):
             raise ConfigError(f"bad value for {key}: needs 6 finite numbers > 0")
 
-    validate_min_gain_ratio = staticmethod(validate_min_gain_ratio)
+    validate_min_gain_ratio = staticmethod(rules.min_gain_ratio)
 
     @staticmethod
     def validate_substeps(value, key):
@@ -217,18 +208,11 @@ class QuadrupedConfig:
             raise ConfigError(
                 f"bad value {value!r} for {key}; expected an integer in [1, {MAX_SUBSTEPS}]")
 
-    validate_friction = validate_height = staticmethod(_positive)
-    validate_sensor_noise = staticmethod(_non_negative)
+    validate_friction = validate_height = staticmethod(rules.positive)
+    validate_sensor_noise = staticmethod(rules.non_negative)
 
-    @staticmethod
-    def validate_torque_limit(value, key):
-        if value <= 0:
-            raise ConfigError(f"bad value {value!r} for {key}; expected > 0 (inf allowed)")
-
-    @staticmethod
-    def validate_estimator_window(value, key):
-        if value < 1:
-            raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 1")
+    validate_torque_limit = staticmethod(rules.torque_limit)
+    validate_estimator_window = staticmethod(rules.at_least_one)
 
 
 def default_config() -> QuadrupedConfig:
