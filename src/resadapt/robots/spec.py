@@ -6,7 +6,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from resadapt.errors import UnknownChoiceError
+from resadapt.errors import ConfigError, UnknownChoiceError
 
 CONTROLLERS = ("nominal", "residual")
 
@@ -80,6 +80,17 @@ class Scenario:
     description: str
     overrides: Mapping[str, Any] = field(default_factory=dict)
     duration_s: float | None = None  # default run length for this scenario, if it has one
+
+
+def scenario_table(*scenarios: Scenario) -> dict[str, Scenario]:
+    """A robot's ``SCENARIOS``: name -> scenario, in the order given. A name given twice
+    raises ConfigError (a dict written out by hand would silently keep the last one)."""
+    table: dict[str, Scenario] = {}
+    for scenario in scenarios:
+        if scenario.name in table:
+            raise ConfigError(f"scenario {scenario.name!r} is declared twice")
+        table[scenario.name] = scenario
+    return table
 
 
 @dataclass(frozen=True)

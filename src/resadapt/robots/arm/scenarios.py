@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
 from resadapt.robots import validators as rules
-from resadapt.robots.spec import Scenario
+from resadapt.robots.spec import Scenario, scenario_table
 from resadapt.sim.faults import FaultConfig
 
 N_JOINTS = 2
@@ -84,11 +84,8 @@ def default_config() -> ArmConfig:
     return ArmConfig()
 
 
-SCENARIOS = {
-    s.name: s
-    for s in (
-        Scenario("nominal", "the plant is the nominal model"),
-        Scenario("payload", "2 kg unknown payload on the ~1 kg end link", {"payload.mass": "2"}),
-        Scenario("heavy-links", "every link twice as heavy as modelled", {"mass_scale": "2"}),
-    )
-}
+SCENARIOS = scenario_table(
+    Scenario("nominal", "the plant is the nominal model"),
+    Scenario("payload", "2 kg unknown payload on the ~1 kg end link", {"payload.mass": "2"}),
+    Scenario("heavy-links", "every link twice as heavy as modelled", {"mass_scale": "2"}),
+)

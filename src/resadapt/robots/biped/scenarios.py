@@ -12,7 +12,7 @@ from typing import Literal
 from resadapt.errors import ConfigError
 from resadapt.learning.settings import LearnerConfig
 from resadapt.robots import validators as rules
-from resadapt.robots.spec import Scenario
+from resadapt.robots.spec import Scenario, scenario_table
 from resadapt.sim.faults import FaultConfig
 from resadapt.sim.push import PushConfig
 
@@ -174,16 +174,13 @@ def default_config() -> BipedConfig:
     return BipedConfig()
 
 
-SCENARIOS = {
-    s.name: s
-    for s in (
-        Scenario("nominal", "the plant is the nominal model"),
-        Scenario("mass2x", "every link's mass and inertia x2 (paper Fig. 3)", {"mass_scale": "2"}),
-        Scenario("input-half", "actuators deliver half the commanded torque",
-                 {"input_scale": "0.5"}),
-        Scenario("torso4x", "torso mass and inertia x4 (payload on the back)",
-                 {"mass_scale.torso": "4"}),
-        Scenario("right-leg4x", "right femur and tibia x4 (asymmetric)",
-                 {"mass_scale.right_leg": "4"}),
-    )
-}
+SCENARIOS = scenario_table(
+    Scenario("nominal", "the plant is the nominal model"),
+    Scenario("mass2x", "every link's mass and inertia x2 (paper Fig. 3)", {"mass_scale": "2"}),
+    Scenario("input-half", "actuators deliver half the commanded torque",
+             {"input_scale": "0.5"}),
+    Scenario("torso4x", "torso mass and inertia x4 (payload on the back)",
+             {"mass_scale.torso": "4"}),
+    Scenario("right-leg4x", "right femur and tibia x4 (asymmetric)",
+             {"mass_scale.right_leg": "4"}),
+)
