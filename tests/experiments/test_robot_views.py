@@ -45,7 +45,7 @@ def test_spec_declares_every_view(short_run):
         assert any(c in series for c in panel.channels), panel.label
 
 
-def test_camera_body_is_a_body_of_the_model(short_run):
+def test_camera_names_a_body_of_the_model(short_run):
     spec, outcome = short_run
     model = outcome.robot.model
     if spec.camera.body is not None:
