@@ -290,3 +290,83 @@ def test_divergence_checks_of_the_loop():
     assert "non-finite" in divergence(data(ctrl=(np.nan,)))
     assert "speed" in divergence(data(qvel=(-2e3,)))
     assert "torque" in divergence(data(ctrl=(3.3e14,)))
+
+
+# -- concurrency and clean-up --------------------------------------------------------------
+
+def _children(pid: int) -> set[int]:
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")  # a zombie has finished, only its exit status is left
+
+
+def test_locked_sweep_folder_and_no_worker_outlives_a_killed_driver(tmp_path, capsys):
+    spec = tmp_path / "slow.toml"
+    spec.write_text('robot = "arm"\nseeds = [0, 1, 2, 3, 4, 5, 6, 7]\nduration = 5\n')
+    out = tmp_path / "sweep"
+    driver = _cli("sweep", spec, "--out", out, "--workers", "2", "--quiet", cwd=tmp_path)
+    try:
+        deadline = time.monotonic() + 120
+        workers: set[int] = set()
+        while time.monotonic() < deadline and driver.poll() is None:
+            workers = _children(driver.pid)
+            if len(workers) >= 2 and (out / "sweep.json").exists():
+                break
+            time.sleep(0.1)
+        assert driver.poll() is None and len(workers) >= 2, driver.stderr.read()
+        # A second sweep on the same folder is refused at once.
+        _refused(["sweep", spec, "--out", out, "--quiet"], capsys, "in use by another sweep")
+        driver.send_signal(signal.SIGKILL)
+        driver.wait(timeout=30)
+        time.sleep(5)
+        assert not [pid for pid in workers if _alive(pid)]
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+
+
+def test_unreachable_ray_address_fails_fast_with_one_line(tmp_path, capsys):
+    pytest.importorskip("ray")
+    spec = tmp_path / "ok.toml"
+    spec.write_text(SPEC_OK)
+    start = time.monotonic()
+    _refused(["sweep", spec, "--executor", "ray", "--address", "127.0.0.1:1", "--out",
+              tmp_path / "sweep"], capsys, "no Ray cluster answers at 127.0.0.1:1")
+    assert time.monotonic() - start < 10
+    assert not (tmp_path / "sweep").exists()
+
+
+@pytest.mark.slow
+def test_sigint_of_a_ray_sweep_exits_130_and_shuts_ray_down(tmp_path):
+    pytest.importorskip("ray")
+    spec = tmp_path / "slow.toml"
+    spec.write_text('robot = "arm"\nseeds = [0, 1, 2, 3, 4, 5, 6, 7]\nduration = 5\n')
+    out = tmp_path / "sweep"
+    driver = _cli("sweep", spec, "--executor", "ray", "--workers", "2", "--out", out,
+                  "--quiet", cwd=tmp_path)
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and driver.poll() is None:
+        if (out / "results.csv").exists() and len((out / "results.csv").read_text()
+                                                  .splitlines()) >= 2:
+            break
+        time.sleep(0.2)
+    assert driver.poll() is None
+    ray_pids = {pid for pid in _children(driver.pid) if _alive(pid)}
+    driver.send_signal(signal.SIGINT)
+    assert driver.wait(timeout=60) == 130
+    time.sleep(5)
+    assert not [pid for pid in ray_pids if _alive(pid)]

@@ -83,6 +83,23 @@ def _run_serial(tasks: Sequence[dict], on_result: OnResult) -> None:
         on_result(run_cell(task))
 
 
+def _die_with_parent(parent_pid: int) -> None:
+    """Pool initializer: the kernel kills this worker when the sweep driver dies, even by
+    SIGKILL (Linux PR_SET_PDEATHSIG), so no worker goes on computing cells nobody collects."""
+    import os
+    import signal
+
+    try:
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the pool's own shutdown is all there is
+        pass
+    if os.getppid() != parent_pid:  # the driver died before the request was in place
+        os._exit(1)
+
+
 def _run_local(tasks: Sequence[dict], workers: int, on_result: OnResult) -> None:
     """A process pool (spawned workers: safe with MuJoCo and BLAS threads).
 
@@ -90,6 +107,7 @@ def _run_local(tasks: Sequence[dict], workers: int, on_result: OnResult) -> None
     retried in a fresh pool, and a cell caught in MAX_POOL_CRASHES breaks is recorded as failed.
     """
     import multiprocessing
+    import os
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
@@ -97,7 +115,8 @@ def _run_local(tasks: Sequence[dict], workers: int, on_result: OnResult) -> None
     pending = {t["cell_id"]: t for t in tasks}
     crashes: Counter[str] = Counter()
     while pending:
-        pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(pending))), mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(pending))), mp_context=ctx,
+                                   initializer=_die_with_parent, initargs=(os.getpid(),))
         try:
             futures = {pool.submit(run_cell, task): cid for cid, task in pending.items()}
             for future in as_completed(futures):
@@ -118,6 +137,62 @@ def _run_local(tasks: Sequence[dict], workers: int, on_result: OnResult) -> None
         pool.shutdown(wait=True)
 
 
+RAY_CONNECT_TIMEOUT_S = 3.0
+
+
+def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """ConfigError within ``timeout_s`` if nothing answers at ``address`` (``host:port`` or
+    ``ray://host:port``); ``ray.init`` itself would retry for minutes. ``auto`` and other
+    forms are left to Ray."""
+    import socket
+    from urllib.parse import urlsplit
+
+    text = address if "://" in address else f"tcp://{address}"
+    try:
+        parts = urlsplit(text)
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        raise ConfigError(f"bad Ray address {address!r}; expected host:port or "
+                          "ray://host:port") from None
+    if not host or port is None:
+        return
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ConfigError(f"no Ray cluster answers at {address} ({reason}); start one with "
+                          "`ray start --head` or drop --address to run Ray locally") from None
+
+
+RAY_OPTIONS = {"logging_level": "ERROR", "log_to_driver": False}
+
+
+def join_ray(address: str) -> None:
+    """``ray.init(address)``, failing in seconds with one line (ConfigError) when nothing or
+    something else than a Ray cluster answers there; Ray alone retries for 20 s, printing a
+    line each time. The wait is an environment default the user can override."""
+    import os
+
+    import ray
+
+    check_ray_address(address)
+    os.environ.setdefault("RAY_gcs_server_port_wait_time_s", f"{RAY_CONNECT_TIMEOUT_S:g}")
+    saved = os.dup(2)  # Ray's C++ core logs each retry on fd 2: keep it unless init fails
+    with tempfile.TemporaryFile() as log:
+        os.dup2(log.fileno(), 2)
+        try:
+            ray.init(address=address, **RAY_OPTIONS)
+        except (ConnectionError, RuntimeError, TimeoutError) as exc:
+            raise ConfigError(f"cannot join the Ray cluster at {address}: "
+                              f"{_first_line(exc)}") from None
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        log.seek(0)
+        os.write(2, log.read())  # a successful join's messages, as Ray printed them
+
+
 def _run_ray(tasks: Sequence[dict], workers: int, address: str | None,
              on_result: OnResult) -> None:
     """Every cell a Ray task; results consumed with ``ray.wait`` as they finish.
@@ -132,11 +207,10 @@ def _run_ray(tasks: Sequence[dict], workers: int, address: str | None,
 
     started = False
     if not ray.is_initialized():
-        common = {"logging_level": "ERROR", "log_to_driver": False}
         if address:
-            ray.init(address=address, **common)
+            join_ray(address)
         else:
-            ray.init(num_cpus=workers, include_dashboard=False, **common)
+            ray.init(num_cpus=workers, include_dashboard=False, **RAY_OPTIONS)
         started = True
     try:
         remote = ray.remote(num_cpus=1, max_retries=1)(run_cell)

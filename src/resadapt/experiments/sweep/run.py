@@ -19,7 +19,13 @@ from resadapt.experiments.artifacts import (
     write_json,
 )
 from resadapt.experiments.progress import Progress
-from resadapt.experiments.sweep.executors import RAY_HINT, _run_local, _run_ray, _run_serial
+from resadapt.experiments.sweep.executors import (
+    RAY_HINT,
+    _run_local,
+    _run_ray,
+    _run_serial,
+    join_ray,
+)
 from resadapt.experiments.sweep.spec import TIMING_COLUMNS, Cell, SweepSpec, load_spec
 from resadapt.experiments.table import ResultsTable
 
@@ -115,7 +121,59 @@ def run_sweep(
     metric_names = tuple(get_robot(spec.robot).metric_names)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    with SweepLock(out_dir):
+        return _run_locked(spec, out_dir, executor, workers, address, quiet, cells, stream,
+                           metric_names)
 
+
+LOCK = ".lock"
+
+
+class SweepLock:
+    """An exclusive ``flock`` on ``out_dir/.lock`` for as long as a sweep writes the folder:
+    a second sweep on the same ``--out`` is refused at once instead of running every cell
+    again. The kernel drops the lock when the process dies, however it dies."""
+
+    _held: dict[Path, int] = {}  # re-entrant within a process: path -> depth
+
+    def __init__(self, out_dir: Path):
+        self.path = Path(os.path.abspath(Path(out_dir) / LOCK))
+        self._fh = None
+
+    def __enter__(self) -> SweepLock:
+        import fcntl
+
+        if self.path in SweepLock._held:
+            SweepLock._held[self.path] += 1
+            return self
+        fh = open(self.path, "a+")  # noqa: SIM115 - held open for as long as the lock
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "another process"
+            fh.close()
+            raise RunFolderError(f"{self.path.parent} is in use by another sweep ({holder}); "
+                                 "wait for it or give another --out") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()}\n")
+        fh.flush()
+        self._fh = fh
+        SweepLock._held[self.path] = 1
+        return self
+
+    def __exit__(self, *exc) -> None:
+        SweepLock._held[self.path] -= 1
+        if SweepLock._held[self.path] == 0:
+            del SweepLock._held[self.path]
+        if self._fh is not None:
+            self._fh.close()  # closing the file releases the lock
+            self._fh = None
+
+
+def _run_locked(spec, out_dir, executor, workers, address, quiet, cells, stream,
+                metric_names) -> SweepResult:
     manifest = _manifest(spec, cells, metric_names)
     manifest_path = out_dir / MANIFEST
     if manifest_path.exists():
@@ -183,23 +241,36 @@ def run_sweep_command(args) -> int:
     spec, cells = load_spec(args.spec)
     if args.address and args.executor != "ray":
         raise ConfigError("--address only applies to --executor ray")
+    joined = False
     if args.executor == "ray":
         try:
-            import ray  # noqa: F401
+            import ray
         except ImportError:
             raise ConfigError(RAY_HINT) from None
-    out_dir = args.out or default_sweep_dir(spec.name)
-    check_out_dir(out_dir, reuse=(MANIFEST, TABLE))
-    quiet = args.quiet
-    print(f"sweep {spec.name}: {len(cells)} cells ({args.executor}) -> {out_dir}",
-          file=sys.stderr)
+        if args.address or spec.address:  # fail in seconds, before anything is written
+            join_ray(args.address or spec.address)
+            joined = True
     try:
-        result = run_sweep(spec, out_dir, executor=args.executor, workers=args.workers,
-                           address=args.address, quiet=quiet, cells=cells)
-    except KeyboardInterrupt:
-        print(f"sweep interrupted; resume with: resadapt sweep {args.spec} --out {out_dir}",
+        return _sweep_and_report(args, spec, cells)
+    finally:
+        if joined:
+            ray.shutdown()
+
+
+def _sweep_and_report(args, spec: SweepSpec, cells: Sequence[Cell]) -> int:
+    out_dir = Path(args.out or default_sweep_dir(spec.name))
+    check_out_dir(out_dir, reuse=(MANIFEST, TABLE))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with SweepLock(out_dir):  # refused here, before a word is printed, if in use
+        print(f"sweep {spec.name}: {len(cells)} cells ({args.executor}) -> {out_dir}",
               file=sys.stderr)
-        raise
+        try:
+            result = run_sweep(spec, out_dir, executor=args.executor, workers=args.workers,
+                               address=args.address, quiet=args.quiet, cells=cells)
+        except KeyboardInterrupt:
+            print(f"sweep interrupted; resume with: resadapt sweep {args.spec} --out "
+                  f"{out_dir}", file=sys.stderr)
+            raise
     print(f"sweep {spec.name}: {result.ok} ok, {result.failed} failed of {result.total} cells "
           f"({result.skipped} from an earlier attempt) -> {result.table}")
     print(f"next: resadapt report {out_dir}")
