@@ -17,6 +17,8 @@ EXIT_USAGE = 2
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, status 2
+        if "required: command" in message:
+            message = f"missing command; valid: {', '.join(COMMANDS)}"
         self.exit(EXIT_USAGE, f"resadapt: error: {message}\n")
 
 
@@ -34,12 +36,14 @@ class _HelpFormatter(argparse.HelpFormatter):
 
 
 def _build_parser() -> argparse.ArgumentParser:
+    from resadapt import __version__
     from resadapt.experiments.demo import DEMO_DURATION_S, DEMO_ROBOT, DEMO_SCENARIO
     from resadapt.experiments.run import add_request_arguments
     from resadapt.robots import ROBOT_NAMES
 
     p = _Parser(prog="resadapt", description=__doc__.splitlines()[0],
                 formatter_class=_HelpFormatter)
+    p.add_argument("--version", action="version", version=f"resadapt {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def command(name: str, help_text: str) -> argparse.ArgumentParser:
@@ -131,6 +135,9 @@ def _cmd_run(args) -> int:
 
         status = (f"FELL at {s['survived_s']:.2f} s ({s['fall_reason']})" if s["fell"]
                   else get_robot(args.robot).verdict)
+        if s.get("scenario_overridden"):
+            status += (f" (scenario {s['scenario']}'s {', '.join(s['scenario_overridden'])} "
+                       "replaced by --set)")
         metrics = ", ".join(f"{k}={v}" for k, v in s["metrics"].items())
         print(f"{s['robot']} {s['controller']} {s['scenario']}: {status} "
               f"{s['survived_s']:.2f}/{s['duration_s']:.2f} s; {metrics}; "
@@ -150,18 +157,44 @@ def _cmd_scenarios(args) -> int:
         print(f"{name}: {spec.description}")
         print(f"  controllers (--controller): {', '.join(spec.controllers)}")
         print("  scenarios:")
+        width = max(26, *(len(name) + 2 for name in spec.scenarios))
         for sc in spec.scenarios.values():
             default = " (default)" if sc.name == spec.default_scenario else ""
             sets = " ".join(f"{k}={v}" for k, v in sc.overrides.items())
-            print(f"    {sc.name:<26}{sc.description}{default}" + (f"  [{sets}]" if sets else ""))
+            print(f"    {sc.name:<{width}}{sc.description}{default}"
+                  + (f"  [{sets}]" if sets else ""))
         print("  keys (--set KEY=VALUE):")
         config = spec.default_config()
-        leaves = {k: (v, h) for k, v, h in leaf_keys(config)}
+        leaves = {k: (_set_text(v), h) for k, v, h in leaf_keys(config)}
         for key in settable_keys(config):
-            value, help_text = leaves.get(key, ("(group: sets all)", ""))
-            print(f"    {key:<32}{value!s:<22}{help_text}")
+            if key in leaves:
+                value, help_text = leaves[key]
+            else:  # a group settable as a whole: say which one field that sets
+                target = f"{key}.{_scalar_field(config, key)}"
+                value, help_text = f"= {target}", f"sets {target} only"
+            line = f"    {key:<32}{value:<22}"
+            if len(value) >= 22:  # a long default gets its own line; the help goes below
+                line = f"    {key:<32}{value}\n    {'':<54}"
+            print(line + help_text)
         print()
     return 0
+
+
+def _set_text(value) -> str:
+    """A default as it would be typed after ``--set KEY=``: ``0.6,0.8``, not ``(0.6, 0.8)``."""
+    if isinstance(value, tuple):
+        return ",".join(":".join(f"{x:g}" for x in v) if isinstance(v, tuple) else
+                        (f"{v:g}" if isinstance(v, float) else str(v)) for v in value) or "(empty)"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def _scalar_field(config, key: str) -> str:
+    node = config
+    for part in key.split("."):
+        node = getattr(node, part)
+    return type(node).SCALAR_FIELD
 
 
 def _cmd_sweep(args) -> int:

@@ -370,3 +370,54 @@ def test_sigint_of_a_ray_sweep_exits_130_and_shuts_ray_down(tmp_path):
     assert driver.wait(timeout=60) == 130
     time.sleep(5)
     assert not [pid for pid in ray_pids if _alive(pid)]
+
+
+# -- help and listings ----------------------------------------------------------------------
+
+def test_version(capsys):
+    from resadapt import __version__
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"resadapt {__version__}"
+
+
+def test_missing_command_lists_the_commands(capsys):
+    from resadapt.cli import COMMANDS
+
+    with pytest.raises(SystemExit) as exit_info:
+        main([])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert all(name in err for name in COMMANDS), err
+
+
+@pytest.mark.parametrize("robot", ["arm", "biped", "quadruped"])
+def test_scenarios_listing_is_readable(robot, capsys):
+    assert main(["scenarios", robot]) == 0
+    out = capsys.readouterr().out
+    assert "(group: sets all)" not in out
+    keys = out.split("keys (--set KEY=VALUE):")[1].splitlines()
+    for line in keys:
+        if not line.strip() or len(line) <= 36:
+            continue
+        value = line[36:].split("  ")[0]  # the default column, as typed after --set KEY=
+        assert value == "(empty)" or (", " not in value and not value.startswith("(")), line
+        # a long default gets its own line, so it never runs into the help text
+        assert len(line) == 36 + len(value) or line[36 + len(value):].startswith("  "), line
+    if robot in ("arm", "quadruped"):
+        assert any("payload" == ln.split()[0] and "sets payload.mass only" in ln
+                   for ln in keys if ln.strip())
+
+
+def test_run_whose_set_replaces_its_scenario_says_so(tmp_path, capsys):
+    assert main(["run", "arm", "--scenario", "payload", "--set", "payload.mass=0",
+                 "--duration", "0.05", "--no-plots", "--json", "--out", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert "payload.mass replaced by --set" in out[0]
+    assert json.loads(out[-1])["scenario_overridden"] == ["payload.mass"]
+    assert main(["run", "arm", "--scenario", "payload", "--duration", "0.05", "--no-plots",
+                 "--json", "--out", str(tmp_path / "r")]) == 0
+    assert "scenario_overridden" not in json.loads(capsys.readouterr().out.splitlines()[-1])

@@ -142,10 +142,22 @@ def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
         "sensor_faults": int(robot.sensor_faults),
         "sim_warnings": warnings.summary(),
     }
+    overridden = scenario_overridden(scenario.overrides, request.overrides)
+    if overridden:  # the scenario's name alone would describe another run
+        summary["scenario_overridden"] = overridden
     breakdown = robot.timing_breakdown_us()
     if breakdown:  # only for robots run with ``profile=true``
         summary["timing"]["breakdown_us"] = breakdown
     return RunOutcome(summary, loop.series, config, robot, loop)
+
+
+def scenario_overridden(scenario_sets, request_sets) -> list[str]:
+    """The scenario's keys that the request's ``--set`` items replace (``payload`` replaces
+    ``payload.mass`` and the other way round), in the scenario's order."""
+    def overlap(a: str, b: str) -> bool:
+        return a == b or a.startswith(b + ".") or b.startswith(a + ".")
+
+    return [k for k in scenario_sets if any(overlap(k, r) for r in request_sets)]
 
 
 def build_robot(spec, config, request: RunRequest):
