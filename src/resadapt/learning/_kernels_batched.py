@@ -1,502 +1,546 @@
 """Compiled kernel of ``BatchedSlidingWindowRidge``: N window learners in lockstep.
 
-Same arithmetic as ``_kernels.window_step``, operation for operation, so each robot's result
-is bitwise the one a single learner would give; but the state is stored robot-last
-("structure of arrays", e.g. the scatter C has shape (m, m, N)) and every inner loop runs over
-robots, where it vectorizes. Per-robot branches (window full, sample refused, ready) become
-coefficients or selects: removing with coefficient 0 leaves the statistics exactly as they were.
-Robots are processed in chunks that fit in cache, chunks in parallel threads.
+Each robot gets the operations of ``_kernels.window_step`` in the same order, so its result is
+bitwise the one a single learner gives; what changes is where the numbers live and how many
+robots one instruction serves. Robots are grouped in chunks of ``CHUNK`` lanes; a chunk's state
+is one block of rows of ``CHUNK`` float64 each (row = one scalar of the learner: a mean, an
+entry of a scatter, a counter), so "the same scalar for every robot of the chunk" is one
+contiguous row and a loop over lanes is a loop over consecutive memory.
+
+The step of a chunk is written out per size (m, d) as straight-line code over one lane inside a
+``for lane in range(CHUNK)`` loop (``lane_source``): no inner loops, no branches (a per-robot
+condition is a select), one array with constant row offsets. LLVM then vectorizes the lane loop
+(4 lanes per AVX2 instruction) without runtime alias checks. Same IEEE operations per lane,
+no fast-math, no FMA contraction: bitwise what the scalar kernel computes.
+
+Where a robot's path differs from the others' (an exact rebuild of its statistics, a ring
+buffer out of step after refused samples) the kernel gathers that lane into the single
+learner's layout and calls the single learner's own compiled functions, so the rare paths are
+the single learner's code itself.
+
+Generated code is written once per (m, d, bias regularization, source version) to a module
+file in a cache folder and imported from there, so numba's disk cache keeps its machine code
+(compiling it takes about half a minute; loading it, a fraction of a second).
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
 
-import numpy as np
-from numba import njit, prange
-
-from resadapt.learning._layout import MAX_ABS
-
-_OPTS = {"cache": True, "_nrt": False, "error_model": "numpy"}
-
-# Arrays of the state and workspace tuples, in order, with their shapes (N robots last).
-STATE_FIELDS = {
-    "u_ring": "kmN", "label_ring": "kdN",
-    "mu": "mN", "nu": "dN", "cuu": "mmN", "cul": "mdN",
-    "sll": "N", "churn_u": "N", "churn_l": "N",
-    "weight": "dmN", "bias": "dN",
-    "n": "iN", "head": "iN", "since": "iN", "rejected": "iN", "rebuilds": "iN",
-}
-WORK_FIELDS = {
-    "x_old": "mN", "x_new": "mN", "dx_old": "mN", "dx_new": "mN",
-    "cdx_old": "mN", "cdx_new": "mN", "dinv": "mN",
-    "y_old": "dN", "y_new": "dN", "dy_old": "dN", "dy_new": "dN", "cdy": "dN",
-    "bias_work": "dN",
-    "gram": "mmN", "rhs": "mdN",
-    "c_rem": "N", "i_rem": "N", "c_add": "N", "i_add": "N", "n_eff": "N", "tol": "N",
-    "cb": "N", "shrink": "N", "trace": "N", "zero": "N",
-    "ok": "iN", "full": "iN", "solve": "iN",
-}
+# lanes per chunk: a multiple of the vector width (4 float64 in AVX2); the per-lane scratch of
+# a chunk (about 200 rows) then stays in the 32 KB level-1 cache
+CHUNK = 16
 
 
-def allocate(n: int, m: int, d: int, k: int, fields: dict) -> tuple:
-    """Zeroed arrays for ``fields`` (shape codes: k m d N, a leading i = int64)."""
-    sizes = {"k": k, "m": m, "d": d, "N": n}
-    out = []
-    for code in fields.values():
-        dtype = np.int64 if code.startswith("i") else np.float64
-        out.append(np.zeros(tuple(sizes[c] for c in code.lstrip("i")), dtype=dtype))
-    return tuple(out)
+def tri(i: int, j: int) -> int:
+    """Index of entry (i, j), j <= i, of a lower triangle stored row by row."""
+    return i * (i + 1) // 2 + j
 
 
-@njit(**_OPTS)
-def _sane_row(x):
-    for i in range(x.shape[0]):
-        if not abs(x[i]) <= MAX_ABS:
-            return False
-    return True
+def _offsets(blocks) -> dict:
+    out, off = {}, 0
+    for name, size in blocks:
+        out[name] = off
+        off += size
+    out["LEN"] = off
+    return out
 
 
-@njit(**_OPTS)
-def _rebuild_robot(r, u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_l, dx, dy,
-                   n, m, d):
-    """``_kernels._rebuild`` for robot r (same operation order, strided access)."""
+def state_rows(m: int, d: int) -> dict:
+    """Rows of a chunk's persistent state (the first ``LEN`` rows of its block too)."""
+    return _offsets([
+        ("MU", m), ("NU", d),                  # window means of u and of the labels
+        ("C", m * (m + 1) // 2), ("X", m * d), # centered scatter (lower triangle), cross
+        ("SLL", 1), ("CHU", 1), ("CHL", 1),    # label scatter trace, churn of u and labels
+        ("N", 1), ("HEAD", 1), ("SINCE", 1),   # counters, as exact float64 integers
+        ("REJECTED", 1), ("REBUILDS", 1),
+    ])
+
+
+def scratch_rows(m: int, d: int) -> dict:
+    """Rows of a chunk's working block: the state rows, then the step's own."""
+    state = state_rows(m, d)
+    first = state.pop("LEN")
+    rows = _offsets([
+        ("ACT", 1), ("OK", 1), ("FULL", 1), ("SOLVE", 1), ("DUE", 1), ("NEED", 1),
+        ("HOLD", 1), ("NF", 1), ("NS", 1),     # old head, sample count before and after
+        ("OLD", m + d), ("NEW", m + d),        # sample leaving the window, sample entering
+        ("DXO", m), ("DXN", m), ("CXO", m), ("CXN", m), ("DYO", d), ("DYN", d),
+        ("G", m * (m + 1) // 2), ("DINV", m),  # Cholesky factor, reciprocal pivots
+        ("WT", d * m), ("BT", d),              # this step's solution
+    ])
+    return {**state, **{name: first + off for name, off in rows.items()}}
+
+
+def per_robot_values(m: int, d: int) -> tuple[int, int]:
+    """float64 values per robot: persistent state (with one ring slot of m + d and the
+    published weight and bias), and the step's working rows beyond the state."""
+    state = state_rows(m, d)["LEN"] + (m + d) + d * m + d
+    return state, scratch_rows(m, d)["LEN"] - state_rows(m, d)["LEN"]
+
+
+# ---- generated straight-line code, one lane ------------------------------------------------
+
+class _Emitter:
+    """Lines of a loop body over ``lane``; ``at(row)`` is that row's element of the lane."""
+
+    def __init__(self, rows: dict, chunk: int):
+        self.rows, self.chunk, self.lines = rows, chunk, []
+
+    def at(self, name: str, i: int = 0) -> str:
+        return f"T[{(self.rows[name] + i) * self.chunk} + lane]"
+
+    def __call__(self, line: str) -> None:
+        self.lines.append("        " + line)
+
+    def loop(self) -> None:
+        self.lines.append(f"    for lane in range({self.chunk}):")
+
+
+def _intake(e: _Emitter, m: int, d: int) -> None:
+    """Sample sanity, counters and this step's flags (``_kernels.window_step``'s head)."""
+    at = e.at
+    e.loop()
+    e(f"act = {at('ACT')} != 0.0")
+    e("ok = act")
     for i in range(m):
-        mu[i, r] = 0.0
+        e(f"v = u[lane * {m} + {i}]")
+        e("ok = ok & (abs(v) <= MAX_ABS)")  # False for nan and inf too
+        e(f"{at('NEW', i)} = v")
     for j in range(d):
-        nu[j, r] = 0.0
-    for t in range(n):
-        for i in range(m):
-            mu[i, r] += u_ring[t, i, r]
-        for j in range(d):
-            nu[j, r] += label_ring[t, j, r]
+        e(f"v = y[lane * {d} + {j}]")
+        e("ok = ok & (abs(v) <= MAX_ABS)")
+        e(f"{at('NEW', m + j)} = v")
+    e(f"n = {at('N')}")
+    e("n1 = n + 1.0 if n < k else n")
+    e("ns = n1 if ok else n")
+    e(f"since = {at('SINCE')} + 1.0")
+    e(f"{at('SINCE')} = since if ok else {at('SINCE')}")
+    e(f"rej = {at('REJECTED')}")
+    e(f"{at('REJECTED')} = rej + 1.0 if act & (not ok) else rej")
+    e(f"{at('N')} = ns")
+    e(f"{at('NF')} = n")
+    e(f"{at('NS')} = ns")
+    e(f"{at('OK')} = 1.0 if ok else 0.0")
+    e(f"{at('FULL')} = 1.0 if ok & (n == k) else 0.0")
+    e(f"{at('DUE')} = 1.0 if ok & (since >= every) else 0.0")
+    e(f"{at('SOLVE')} = 1.0 if ok & (ns >= min_samples) else 0.0")
+    e(f"h = {at('HEAD')}")
+    e(f"{at('HOLD')} = h")
+    e("h1 = h + 1.0 if h + 1.0 < k else 0.0")
+    e(f"{at('HEAD')} = h1 if ok else h")
+
+
+def _means(e: _Emitter, m: int, d: int) -> None:
+    """Window means and churn: remove the old sample (full windows), add the new (accepted).
+
+    Where a robot skips a part, its deviations and coefficients are set to 0, which makes the
+    scatter update below leave that robot's entries as they are (see ``_scatters``).
+    """
+    at = e.at
+    e.loop()
+    e(f"ok = {at('OK')} != 0.0")
+    e(f"full = {at('FULL')} != 0.0")
+    e(f"nf = {at('NF')}")
+    e("c_rem = nf / (nf - 1.0)")
+    e("i_rem = 1.0 / (nf - 1.0)")
+    e("na = nf - 1.0 if full else nf")
+    e("c_add = na / (na + 1.0)")
+    e("i_add = 1.0 / (na + 1.0)")
+    e(f"chu = {at('CHU')}")
+    e(f"chl = {at('CHL')}")
+    e(f"sll = {at('SLL')}")
     for i in range(m):
-        mu[i, r] /= n
+        e(f"mu{i} = {at('MU', i)}")
     for j in range(d):
-        nu[j, r] /= n
+        e(f"nu{j} = {at('NU', j)}")
+    for flag, c, inv, sign, dx, cx, dy, row in [
+            ("full", "c_rem", "i_rem", "-", "DXO", "CXO", "DYO", "OLD"),
+            ("ok", "c_add", "i_add", "+", "DXN", "CXN", "DYN", "NEW")]:
+        for i in range(m):
+            e(f"v = {at(row, i)} - mu{i}")
+            e(f"mu{i} = (mu{i} {sign} v * {inv}) if {flag} else mu{i}")
+            e(f"chu = (chu + {c} * v * v) if {flag} else chu")
+            e(f"v = v if {flag} else 0.0")
+            e(f"{at(dx, i)} = v")
+            e(f"{at(cx, i)} = ({c} if {flag} else 0.0) * v")
+        for j in range(d):
+            e(f"v = {at(row, m + j)} - nu{j}")
+            e(f"nu{j} = (nu{j} {sign} v * {inv}) if {flag} else nu{j}")
+            e(f"{at(dy, j)} = v if {flag} else 0.0")
+            e(f"v = {c} * v * v")
+            e(f"chl = (chl + v) if {flag} else chl")
+            e(f"sll = (sll {sign} v) if {flag} else sll")
+    e(f"{at('CHU')} = chu")
+    e(f"{at('CHL')} = chl")
+    e(f"{at('SLL')} = sll")
     for i in range(m):
-        for j in range(m):
-            cuu[i, j, r] = 0.0
+        e(f"{at('MU', i)} = mu{i}")
+    for j in range(d):
+        e(f"{at('NU', j)} = nu{j}")
+
+
+def _scatters(e: _Emitter, m: int, d: int) -> None:
+    """Rank-one removal then addition, per entry, and whether an exact rebuild is due.
+
+    A skipped part has zero deviations, so it adds or subtracts +0.0, which leaves an entry
+    unchanged unless the entry is -0.0; a scatter entry never is (it starts at +0.0 and
+    x - y, x + y give -0.0 only from a -0.0).
+    """
+    at = e.at
+    e.loop()
+    e("tr = 0.0")
+    for i in range(m):
+        for j in range(i + 1):
+            e(f"c = ({at('C', tri(i, j))} - {at('CXO', i)} * {at('DXO', j)})"
+              f" + {at('CXN', i)} * {at('DXN', j)}")
+            e(f"{at('C', tri(i, j))} = c")
+        e("tr += c")
         for j in range(d):
-            cul[i, j, r] = 0.0
-    acc = 0.0
-    for t in range(n):
-        for i in range(m):
-            dx[i, r] = u_ring[t, i, r] - mu[i, r]
-        for j in range(d):
-            e = label_ring[t, j, r] - nu[j, r]
-            dy[j, r] = e
-            acc += e * e
-        for i in range(m):
-            dxi = dx[i, r]
+            x = at("X", i * d + j)
+            e(f"{x} = ({x} - {at('CXO', i)} * {at('DYO', j)}) + {at('CXN', i)} * {at('DYN', j)}")
+    e(f"need = ({at('OK')} != 0.0) & (({at('DUE')} != 0.0) | ({at('CHU')} > ratio * tr)"
+      f" | ({at('CHL')} > ratio * {at('SLL')}))")
+    e(f"{at('NEED')} = 1.0 if need else 0.0")
+
+
+def _factor(e: _Emitter, m: int, bias_ridge: bool) -> None:
+    """Cholesky factor of C + ridge I + c mu mu', as ``_kernels._solve``."""
+    at = e.at
+    e.loop()
+    if bias_ridge:
+        e(f"n = {at('NS')}")
+        e("cb = n * lb / (n + lb)")
+    e("maxdiag = 0.0")
+    for i in range(m):
+        if bias_ridge:
+            e(f"cmu = cb * {at('MU', i)}")
             for j in range(i + 1):
-                cuu[i, j, r] += dxi * dx[j, r]
-            for j in range(d):
-                cul[i, j, r] += dxi * dy[j, r]
-    sll[r] = acc
-    churn_u[r] = 0.0
-    churn_l[r] = 0.0
-
-
-# Inner loops run over robots and are vectorized by LLVM only if they touch few arrays (it
-# guards each pair of possibly-overlapping arrays with a runtime check, at most 8 per loop):
-# hence three products per pass and one written array per loop.
-
-
-@njit(inline="always", **_OPTS)
-def _pass(out, src, a0, b0, a1, b1, a2, b2, nr):
-    """out = src - a0 b0 - a1 b1 - a2 b2, subtracting in that order, per robot.
-
-    Unused terms are zero rows: subtracting +0 leaves every value, hence the rounding of the
-    single-robot kernel's one-term-at-a-time loop, unchanged.
-    """
-    for r in range(nr):
-        out[r] = ((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r]
-
-
-@njit(inline="always", **_OPTS)
-def _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, scale, nr):
-    """``_pass`` followed by a per-robot scale."""
-    for r in range(nr):
-        out[r] = (((src[r] - a0[r] * b0[r]) - a1[r] * b1[r]) - a2[r] * b2[r]) * scale[r]
-
-
-@njit(**_OPTS)
-def _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_work, zero,
-                n_eff, tol, cbias, shrink, solve, m, d, ridge, lb, rtol):
-    """``_kernels._solve`` for robots r0..r1, publishing only where ``solve`` is set.
-
-    Every sum of products runs in the same order as in the single-robot kernel (q = 0, 1, ...),
-    three terms per pass over the robots, the scaling fused into the last pass.
-    """
-    nr = r1 - r0
-    ne, tl, cbr, sh = n_eff[r0:r1], tol[r0:r1], cbias[r0:r1], shrink[r0:r1]
-    z0 = zero[r0:r1]
-    sv = solve[r0:r1]
-    for r in range(nr):
-        tl[r] = 0.0
-    for r in range(nr):
-        cbr[r] = ne[r] * lb / (ne[r] + lb)
-    for r in range(nr):
-        sh[r] = ne[r] / (ne[r] + lb)
-    for i in range(m):
-        cii, mi, gii = cuu[i, i, r0:r1], mu[i, r0:r1], gram[i, i, r0:r1]
-        for r in range(nr):
-            gii[r] = (cii[r] + (cbr[r] * mi[r]) * mi[r]) + ridge
-        for r in range(nr):
-            tl[r] = gii[r] if gii[r] > tl[r] else tl[r]
-    for r in range(nr):
-        tl[r] *= rtol
-    if lb > 0.0:  # the c mu mu' and c mu nu' terms (exactly zero without bias regularization)
-        for i in range(m):
-            mi = mu[i, r0:r1]
+                e(f"g{i}_{j} = {at('C', tri(i, j))} + cmu * {at('MU', j)}")
+            e(f"g{i}_{i} = g{i}_{i} + ridge")
+        else:
+            # c = 0: adding the +-0.0 products leaves entries that are never -0.0 unchanged
             for j in range(i):
-                gij, cij, mj = gram[i, j, r0:r1], cuu[i, j, r0:r1], mu[j, r0:r1]
-                for r in range(nr):
-                    gij[r] = cij[r] + (cbr[r] * mi[r]) * mj[r]
-            for c in range(d):
-                zic, xic, nc = rhs[i, c, r0:r1], cul[i, c, r0:r1], nu[c, r0:r1]
-                for r in range(nr):
-                    zic[r] = xic[r] + (cbr[r] * mi[r]) * nc[r]
-    # Cholesky, row by row
+                e(f"g{i}_{j} = {at('C', tri(i, j))}")
+            e(f"g{i}_{i} = {at('C', tri(i, i))} + ridge")
+        e(f"maxdiag = g{i}_{i} if g{i}_{i} > maxdiag else maxdiag")
+    e("tol = rtol * maxdiag")
     for i in range(m):
         for j in range(i):
-            out = gram[i, j, r0:r1]
-            src = out if lb > 0.0 else cuu[i, j, r0:r1]
-            q = 0
-            while True:
-                cnt = min(3, j - q)
-                a0 = gram[i, q, r0:r1] if cnt > 0 else z0
-                b0 = gram[j, q, r0:r1] if cnt > 0 else z0
-                a1 = gram[i, q + 1, r0:r1] if cnt > 1 else z0
-                b1 = gram[j, q + 1, r0:r1] if cnt > 1 else z0
-                a2 = gram[i, q + 2, r0:r1] if cnt > 2 else z0
-                b2 = gram[j, q + 2, r0:r1] if cnt > 2 else z0
-                if q + cnt >= j:
-                    _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, dinv[j, r0:r1], nr)
-                    break
-                _pass(out, src, a0, b0, a1, b1, a2, b2, nr)
-                src = out
-                q += cnt
-        out = gram[i, i, r0:r1]
-        q = 0
-        while q < i:
-            cnt = min(3, i - q)
-            a0 = gram[i, q, r0:r1]
-            a1 = gram[i, q + 1, r0:r1] if cnt > 1 else z0
-            a2 = gram[i, q + 2, r0:r1] if cnt > 2 else z0
-            _pass(out, out, a0, a0, a1, a1, a2, a2, nr)
-            q += cnt
-        for r in range(nr):
-            out[r] = out[r] if out[r] > tl[r] else tl[r]
-        for r in range(nr):
-            out[r] = np.sqrt(out[r])
-        di = dinv[i, r0:r1]
-        for r in range(nr):
-            di[r] = 1.0 / out[r]
-    # forward substitution
+            e(f"acc = g{i}_{j}")
+            for q in range(j):
+                e(f"acc = acc - g{i}_{q} * g{j}_{q}")
+            e(f"g{i}_{j} = acc * dinv{j}")
+            e(f"{at('G', tri(i, j))} = g{i}_{j}")
+        e(f"acc = g{i}_{i}")
+        for q in range(i):
+            e(f"acc = acc - g{i}_{q} * g{i}_{q}")
+        e("acc = acc if acc > tol else tol")
+        e(f"dinv{i} = 1.0 / np.sqrt(acc)")
+        e(f"{at('DINV', i)} = dinv{i}")
+
+
+def _substitute(e: _Emitter, m: int, d: int, bias_ridge: bool) -> None:
+    """Forward and back substitution for the d right-hand sides, then the bias."""
+    at = e.at
+    e.loop()
+    e(f"n = {at('NS')}")
+    if bias_ridge:
+        e("cb = n * lb / (n + lb)")
     for i in range(m):
-        di = dinv[i, r0:r1]
         for c in range(d):
-            out = rhs[i, c, r0:r1]
-            src = out if lb > 0.0 else cul[i, c, r0:r1]
-            q = 0
-            while True:
-                cnt = min(3, i - q)
-                a0 = gram[i, q, r0:r1] if cnt > 0 else z0
-                b0 = rhs[q, c, r0:r1] if cnt > 0 else z0
-                a1 = gram[i, q + 1, r0:r1] if cnt > 1 else z0
-                b1 = rhs[q + 1, c, r0:r1] if cnt > 1 else z0
-                a2 = gram[i, q + 2, r0:r1] if cnt > 2 else z0
-                b2 = rhs[q + 2, c, r0:r1] if cnt > 2 else z0
-                if q + cnt >= i:
-                    _pass_scaled(out, src, a0, b0, a1, b1, a2, b2, di, nr)
-                    break
-                _pass(out, src, a0, b0, a1, b1, a2, b2, nr)
-                src = out
-                q += cnt
-    # back substitution, then the bias b = shrink (nu - W mu) and the published weight
-    for i in range(m - 1, -1, -1):
-        di = dinv[i, r0:r1]
-        for c in range(d):
-            out = rhs[i, c, r0:r1]
-            q = i + 1
-            while True:
-                cnt = min(3, m - q)
-                a0 = gram[q, i, r0:r1] if cnt > 0 else z0
-                b0 = rhs[q, c, r0:r1] if cnt > 0 else z0
-                a1 = gram[q + 1, i, r0:r1] if cnt > 1 else z0
-                b1 = rhs[q + 1, c, r0:r1] if cnt > 1 else z0
-                a2 = gram[q + 2, i, r0:r1] if cnt > 2 else z0
-                b2 = rhs[q + 2, c, r0:r1] if cnt > 2 else z0
-                if q + cnt >= m:
-                    _pass_scaled(out, out, a0, b0, a1, b1, a2, b2, di, nr)
-                    break
-                _pass(out, out, a0, b0, a1, b1, a2, b2, nr)
-                q += cnt
-    for c in range(d):
-        bw, nc = bias_work[c, r0:r1], nu[c, r0:r1]
-        for r in range(nr):
-            bw[r] = nc[r]
-        for i in range(m - 1, -1, -1):
-            zic, mi, wci = rhs[i, c, r0:r1], mu[i, r0:r1], weight[c, i, r0:r1]
-            for r in range(nr):
-                z = zic[r]
-                bw[r] -= z * mi[r]
-                wci[r] = z if sv[r] else wci[r]
-        bc = bias[c, r0:r1]
-        for r in range(nr):
-            bc[r] = bw[r] * sh[r] if sv[r] else bc[r]
-
-
-@njit(**_OPTS)
-def _means(r0, r1, x_in, mu, dev, cdev, coef, inv, churn, scatter, sign, n_rows):
-    """Welford mean step for each row: dev = x - mu, mu += sign dev inv, cdev = coef dev.
-
-    ``churn`` += coef dev^2 row after row; ``scatter`` (the label scatter trace; empty for the
-    inputs) gets the same terms with ``sign``.
-    """
-    nr = r1 - r0
-    c, iv, ch = coef[r0:r1], inv[r0:r1], churn[r0:r1]
-    for i in range(n_rows):
-        xi, mi, di, ci = x_in[i, r0:r1], mu[i, r0:r1], dev[i, r0:r1], cdev[i, r0:r1]
-        if sign > 0:
-            for r in range(nr):
-                e = xi[r] - mi[r]
-                di[r] = e
-                mi[r] += e * iv[r]
-        else:
-            for r in range(nr):
-                e = xi[r] - mi[r]
-                di[r] = e
-                mi[r] -= e * iv[r]
-        for r in range(nr):
-            ce = c[r] * di[r]
-            ci[r] = ce
-            ch[r] += ce * di[r]
-        if scatter.shape[0] > 0:
-            sl = scatter[r0:r1]
-            if sign > 0:
-                for r in range(nr):
-                    sl[r] += ci[r] * di[r]
+            if bias_ridge:
+                e(f"acc = {at('X', i * d + c)} + cb * {at('MU', i)} * {at('NU', c)}")
             else:
-                for r in range(nr):
-                    sl[r] -= ci[r] * di[r]
+                e(f"acc = {at('X', i * d + c)}")
+            for q in range(i):
+                e(f"acc = acc - {at('G', tri(i, q))} * z{q}_{c}")
+            e(f"z{i}_{c} = acc * {at('DINV', i)}")
+    for c in range(d):
+        e(f"b{c} = {at('NU', c)}")
+    for i in range(m - 1, -1, -1):
+        for c in range(d):
+            e(f"acc = z{i}_{c}")
+            for q in range(i + 1, m):
+                e(f"acc = acc - {at('G', tri(q, i))} * z{q}_{c}")
+            e(f"z{i}_{c} = acc * {at('DINV', i)}")
+            e(f"{at('WT', c * m + i)} = z{i}_{c}")
+            e(f"b{c} = b{c} - z{i}_{c} * {at('MU', i)}")
+    e("shrink = n / (n + lb)")
+    for c in range(d):
+        e(f"{at('BT', c)} = b{c} * shrink")
+
+
+def lane_source(m: int, d: int, bias_ridge: bool, chunk: int = CHUNK) -> str:
+    """Source of the generated functions ``lanes_intake``, ``lanes_slide``, ``lanes_solve``."""
+    rows = scratch_rows(m, d)
+    out = []
+    for name, args, parts in [
+            ("lanes_intake", "T, u, y, k, min_samples, every", [lambda e: _intake(e, m, d)]),
+            ("lanes_slide", "T, ratio", [lambda e: _means(e, m, d),
+                                         lambda e: _scatters(e, m, d)]),
+            ("lanes_solve", "T, ridge, lb, rtol", [lambda e: _factor(e, m, bias_ridge),
+                                                   lambda e: _substitute(e, m, d, bias_ridge)]),
+    ]:
+        e = _Emitter(rows, chunk)
+        for part in parts:
+            part(e)
+        out.append(f"\n\n@njit(**_OPTS)\ndef {name}({args}):\n" + "\n".join(e.lines) + "\n")
+    return "".join(out)
+
+
+# ---- the driver, the same text for every size -----------------------------------------------
+
+_DRIVER = '''
+
+@njit(**_OPTS)
+def _copy(dst, src):
+    for q in range(src.shape[0]):
+        dst[q] = src[q]
 
 
 @njit(**_OPTS)
-def _intake_any(r0, r1, u, y, active, accepted, u_ring, label_ring, mu, nu, n, head, rejected,
-                x_old, x_new, y_old, y_new, c_rem, i_rem, c_add, i_add, ok, m, d, k):
-    """Per-robot intake (any ring positions): accept, coefficients, samples, ring write."""
-    for r in range(r0, r1):
-        good = False
-        if active[r]:
-            good = _sane_row(u[r]) and _sane_row(y[r])
-            if not good:
-                rejected[r] += 1
-        accepted[r] = good
-        ok[r] = good
-        nn, h = n[r], head[r]
-        if good and nn == k:
-            c_rem[r] = nn / (nn - 1.0)
-            i_rem[r] = 1.0 / (nn - 1.0)
-            for i in range(m):
-                x_old[i, r] = u_ring[h, i, r]
-            for j in range(d):
-                y_old[j, r] = label_ring[h, j, r]
-            nn -= 1
-        else:
-            c_rem[r] = 0.0
-            i_rem[r] = 0.0
-            for i in range(m):
-                x_old[i, r] = mu[i, r]
-            for j in range(d):
-                y_old[j, r] = nu[j, r]
-        if good:
-            c_add[r] = nn / (nn + 1.0)
-            i_add[r] = 1.0 / (nn + 1.0)
-            for i in range(m):
-                v = u[r, i]
-                x_new[i, r] = v
-                u_ring[h, i, r] = v
-            for j in range(d):
-                v = y[r, j]
-                y_new[j, r] = v
-                label_ring[h, j, r] = v
-        else:
-            c_add[r] = 0.0
-            i_add[r] = 0.0
-            for i in range(m):
-                x_new[i, r] = mu[i, r]
-            for j in range(d):
-                y_new[j, r] = nu[j, r]
-
-
-@njit(**_OPTS)
-def _intake_lockstep(r0, r1, u, y, active, accepted, u_ring, label_ring, mu, nu, n, rejected,
-                     x_old, x_new, y_old, y_new, c_rem, i_rem, c_add, i_add, ok, full, h,
-                     m, d, k):
-    """``_intake_any`` when every robot of the chunk writes ring slot h: vectorized."""
-    nr = r1 - r0
-    okr, fl = ok[r0:r1], full[r0:r1]
-    for r in range(nr):
-        okr[r] = 1 if active[r0 + r] else 0
-    for i in range(m):
-        xn = x_new[i, r0:r1]
-        for r in range(nr):
-            v = u[r0 + r, i]
-            xn[r] = v
-            if not abs(v) <= MAX_ABS:
-                okr[r] = 0
-    for j in range(d):
-        yn = y_new[j, r0:r1]
-        for r in range(nr):
-            v = y[r0 + r, j]
-            yn[r] = v
-            if not abs(v) <= MAX_ABS:
-                okr[r] = 0
-    cr, ir, ca, ia = c_rem[r0:r1], i_rem[r0:r1], c_add[r0:r1], i_add[r0:r1]
-    for r in range(nr):
-        good = okr[r] != 0
-        accepted[r0 + r] = good
-        if active[r0 + r] and not good:
-            rejected[r0 + r] += 1
-        nn = n[r0 + r]
-        f = good and nn == k
-        fl[r] = 1 if f else 0
-        cr[r] = nn / (nn - 1.0) if f else 0.0
-        ir[r] = 1.0 / (nn - 1.0) if f else 0.0
-        if f:
-            nn -= 1
-        ca[r] = nn / (nn + 1.0) if good else 0.0
-        ia[r] = 1.0 / (nn + 1.0) if good else 0.0
-    for i in range(m):
-        xo, xn, mi, ring = x_old[i, r0:r1], x_new[i, r0:r1], mu[i, r0:r1], u_ring[h, i, r0:r1]
-        for r in range(nr):
-            xo[r] = ring[r] if fl[r] else mi[r]
-        for r in range(nr):
-            ring[r] = xn[r] if okr[r] else ring[r]
-        for r in range(nr):
-            xn[r] = xn[r] if okr[r] else mi[r]
-    for j in range(d):
-        yo, yn, nj, ring = y_old[j, r0:r1], y_new[j, r0:r1], nu[j, r0:r1], label_ring[h, j, r0:r1]
-        for r in range(nr):
-            yo[r] = ring[r] if fl[r] else nj[r]
-        for r in range(nr):
-            ring[r] = yn[r] if okr[r] else ring[r]
-        for r in range(nr):
-            yn[r] = yn[r] if okr[r] else nj[r]
-
-
-@njit(**_OPTS)
-def _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_samples,
-                rebuild_every, ridge, lb, ratio, rtol):
-    (u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_l, weight, bias,
-     n, head, since, rejected, rebuilds) = state
-    (x_old, x_new, dx_old, dx_new, cdx_old, cdx_new, dinv,
-     y_old, y_new, dy_old, dy_new, cdy, bias_work, gram, rhs,
-     c_rem, i_rem, c_add, i_add, n_eff, tol, cbias, shrink, trace, zero, ok, full,
-     solve) = work
-    nr = r1 - r0
-    # per robot: accept or refuse, coefficients, old and new samples, ring-buffer write.
-    # Refused robots (and robots whose window is not full) get coefficient 0 and a sample
-    # equal to their mean, i.e. an exact no-op below.
-    h0 = head[r0]
+def _exchange(T, ring, nr):
+    """The sample leaving each window to row OLD; the accepted sample into the ring."""
+    ok = T[R_OK * CH:(R_OK + 1) * CH]
+    hold = T[R_HOLD * CH:(R_HOLD + 1) * CH]
+    h0 = hold[0]
     lockstep = True
-    for r in range(r0, r1):
-        if head[r] != h0:
+    for r in range(1, nr):
+        if hold[r] != h0:
             lockstep = False
-    if lockstep:
-        _intake_lockstep(r0, r1, u, y, active, accepted, u_ring, label_ring, mu, nu, n,
-                         rejected, x_old, x_new, y_old, y_new, c_rem, i_rem, c_add, i_add,
-                         ok, full, h0, m, d, k)
-    else:
-        _intake_any(r0, r1, u, y, active, accepted, u_ring, label_ring, mu, nu, n, head,
-                    rejected, x_old, x_new, y_old, y_new, c_rem, i_rem, c_add, i_add, ok,
-                    m, d, k)
-    none = sll[0:0]
-    # removal, then addition, exactly as in the single-robot kernel
-    _means(r0, r1, x_old, mu, dx_old, cdx_old, c_rem, i_rem, churn_u, none, -1, m)
-    _means(r0, r1, y_old, nu, dy_old, cdy, c_rem, i_rem, churn_l, sll, -1, d)
-    _means(r0, r1, x_new, mu, dx_new, cdx_new, c_add, i_add, churn_u, none, 1, m)
-    _means(r0, r1, y_new, nu, dy_new, cdy, c_add, i_add, churn_l, sll, 1, d)
-    for i in range(m):
-        co, cn = cdx_old[i, r0:r1], cdx_new[i, r0:r1]
-        for j in range(i + 1):
-            cij, do_, dn = cuu[i, j, r0:r1], dx_old[j, r0:r1], dx_new[j, r0:r1]
-            for r in range(nr):
-                cij[r] = (cij[r] - co[r] * do_[r]) + cn[r] * dn[r]
-        for j in range(d):
-            xij, eo, en = cul[i, j, r0:r1], dy_old[j, r0:r1], dy_new[j, r0:r1]
-            for r in range(nr):
-                xij[r] = (xij[r] - co[r] * eo[r]) + cn[r] * en[r]
-    tr = trace[r0:r1]
+    if lockstep:  # every robot of the chunk at the same ring slot: whole rows
+        h = int(h0)
+        for q in range(M + D):
+            slot = ring[(h * (M + D) + q) * CH:(h * (M + D) + q + 1) * CH]
+            old = T[(R_OLD + q) * CH:(R_OLD + q + 1) * CH]
+            new = T[(R_NEW + q) * CH:(R_NEW + q + 1) * CH]
+            for r in range(CH):
+                v = slot[r]
+                old[r] = v
+                slot[r] = new[r] if ok[r] != 0.0 else v
+        return
     for r in range(nr):
-        tr[r] = 0.0
-    for i in range(m):
-        cii = cuu[i, i, r0:r1]
-        for r in range(nr):
-            tr[r] += cii[r]
-    # per robot: counters, exact rebuild when due, whether to solve
-    any_solve = False
-    for r in range(r0, r1):
-        solve[r] = 0
-        n_eff[r] = max(n[r], 1)
-        if not ok[r]:
+        h = int(hold[r])
+        for q in range(M + D):
+            at = (h * (M + D) + q) * CH + r
+            T[(R_OLD + q) * CH + r] = ring[at]
+            if ok[r] != 0.0:
+                ring[at] = T[(R_NEW + q) * CH + r]
+
+
+@njit(**_OPTS)
+def _rebuild_lanes(T, ring, tmp, nr, k, ridge, lb, rtol):
+    """Robots due for an exact rebuild: the single learner's ``_rebuild`` (and ``_solve``) on
+    a copy of that robot's window and statistics in the single learner's layout."""
+    o = 0
+    U = tmp[o:o + k * M]
+    o += k * M
+    L = tmp[o:o + k * D]
+    o += k * D
+    mu = tmp[o:o + M]
+    o += M
+    nu = tmp[o:o + D]
+    o += D
+    C = tmp[o:o + M * M]
+    o += M * M
+    X = tmp[o:o + M * D]
+    o += M * D
+    sc = tmp[o:o + 3]
+    o += 3
+    dx = tmp[o:o + M]
+    o += M
+    dy = tmp[o:o + D]
+    o += D
+    G = tmp[o:o + M * M]
+    o += M * M
+    Z = tmp[o:o + M * D]
+    o += M * D
+    W = tmp[o:o + D * M]
+    o += D * M
+    b = tmp[o:o + D]
+    for r in range(nr):
+        if T[R_NEED * CH + r] == 0.0:
             continue
-        nn = n[r]
-        if nn < k:
-            nn += 1
-        n[r] = nn
-        head[r] = head[r] + 1 if head[r] + 1 < k else 0
-        since[r] += 1
-        if (since[r] >= rebuild_every or churn_u[r] > ratio * trace[r]
-                or churn_l[r] > ratio * sll[r]):
-            _rebuild_robot(r, u_ring, label_ring, mu, nu, cuu, cul, sll, churn_u, churn_l,
-                           dx_old, dy_old, nn, m, d)
-            since[r] = 0
-            rebuilds[r] += 1
-        if nn >= min_samples:
-            solve[r] = 1
-            any_solve = True
-        n_eff[r] = nn
-    if any_solve:
-        _solve_rows(r0, r1, mu, nu, cuu, cul, weight, bias, gram, rhs, dinv, bias_work, zero,
-                    n_eff, tol, cbias, shrink, solve, m, d, ridge, lb, rtol)
+        n = int(T[R_NS * CH + r])
+        for t in range(k):
+            for i in range(M):
+                U[t * M + i] = ring[(t * (M + D) + i) * CH + r]
+            for j in range(D):
+                L[t * D + j] = ring[(t * (M + D) + M + j) * CH + r]
+        _rebuild(U, L, mu, nu, C, X, sc, dx, dy, n, M, D)
+        for i in range(M):
+            T[(R_MU + i) * CH + r] = mu[i]
+            for j in range(i + 1):
+                T[(R_C + i * (i + 1) // 2 + j) * CH + r] = C[i * M + j]
+            for j in range(D):
+                T[(R_X + i * D + j) * CH + r] = X[i * D + j]
+        for j in range(D):
+            T[(R_NU + j) * CH + r] = nu[j]
+        T[R_SLL * CH + r] = sc[0]
+        T[R_CHU * CH + r] = sc[1]
+        T[R_CHL * CH + r] = sc[2]
+        T[R_SINCE * CH + r] = 0.0
+        T[R_REBUILDS * CH + r] += 1.0
+        if T[R_SOLVE * CH + r] != 0.0:
+            _solve(mu, nu, C, X, G, Z, dx, W, b, n, M, D, ridge, lb, rtol)
+            for q in range(D * M):
+                T[(R_WT + q) * CH + r] = W[q]
+            for c in range(D):
+                T[(R_BT + c) * CH + r] = b[c]
+
+
+@njit(**_OPTS)
+def _publish(T, weight, bias, r0, nr, every_lane):
+    """This step's solution to the published (d * m, N) weight and (d, N) bias rows."""
+    sv = T[R_SOLVE * CH:(R_SOLVE + 1) * CH]
+    for q in range(D * M + D):
+        dst = weight[q, r0:r0 + nr] if q < D * M else bias[q - D * M, r0:r0 + nr]
+        src = T[(R_WT + q) * CH:(R_WT + q + 1) * CH]
+        if every_lane:
+            for r in range(nr):
+                dst[r] = src[r]
+        else:
+            for r in range(nr):
+                dst[r] = src[r] if sv[r] != 0.0 else dst[r]
+
+
+@njit(**_OPTS)
+def _chunk(c, u, y, active, accepted, S, ring, weight, bias, work, k, min_samples, every,
+           ridge, lb, ratio, rtol):
+    n_robots = active.shape[0]
+    r0 = c * CH
+    nr = min(CH, n_robots - r0)
+    block = S[c * S_LEN:(c + 1) * S_LEN]
+    ring_len = k * (M + D) * CH
+    ring_c = ring[c * ring_len:(c + 1) * ring_len]
+    T = work[:T_LEN]
+    _copy(T, block)
+    any_active = False
+    for r in range(CH):
+        a = r < nr and active[r0 + r]
+        T[R_ACT * CH + r] = 1.0 if a else 0.0
+        any_active = any_active or a
+    if not any_active:
+        return
+    if nr == CH:
+        uc = u[r0 * M:(r0 + CH) * M]
+        yc = y[r0 * D:(r0 + CH) * D]
+    else:  # the last, partial chunk reads its samples from a zero-padded copy
+        uc = work[T_LEN:T_LEN + CH * M]
+        yc = work[T_LEN + CH * M:T_LEN + CH * (M + D)]
+        for q in range(CH * M):
+            uc[q] = u[r0 * M + q] if q < nr * M else 0.0
+        for q in range(CH * D):
+            yc[q] = y[r0 * D + q] if q < nr * D else 0.0
+    lanes_intake(T, uc, yc, float(k), float(min_samples), float(every))
+    any_ok, any_need, any_solve, every_solve = False, False, False, True
+    for r in range(nr):
+        ok = T[R_OK * CH + r] != 0.0
+        accepted[r0 + r] = ok
+        any_ok = any_ok or ok
+        s = T[R_SOLVE * CH + r] != 0.0
+        any_solve = any_solve or s
+        every_solve = every_solve and s
+    if any_ok:
+        _exchange(T, ring_c, nr)
+        lanes_slide(T, ratio)
+        if any_solve:
+            lanes_solve(T, ridge, lb, rtol)
+        for r in range(nr):
+            any_need = any_need or T[R_NEED * CH + r] != 0.0
+        if any_need:
+            _rebuild_lanes(T, ring_c, work[T_LEN + CH * (M + D):], nr, k, ridge, lb, rtol)
+        if any_solve:
+            _publish(T, weight, bias, r0, nr, every_solve)
+    _copy(block, T[:S_LEN])
+
+
+@njit(**_OPTS)
+def step_serial(u, y, active, accepted, S, ring, weight, bias, work, k, min_samples, every,
+                ridge, lb, ratio, rtol, threads):
+    n_chunks = (active.shape[0] + CH - 1) // CH
+    for c in range(n_chunks):
+        _chunk(c, u, y, active, accepted, S, ring, weight, bias, work[0], k, min_samples,
+               every, ridge, lb, ratio, rtol)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _rows_step_parallel(u, y, active, accepted, state, work, m, d, k, min_samples,
-                        rebuild_every, ridge, lb, ratio, rtol, chunk):
-    n_robots = u.shape[0]
-    n_chunks = (n_robots + chunk - 1) // chunk
-    for c in prange(n_chunks):
-        r0 = c * chunk
-        r1 = min(n_robots, r0 + chunk)
-        _chunk_step(r0, r1, u, y, active, accepted, state, work, m, d, k, min_samples,
-                    rebuild_every, ridge, lb, ratio, rtol)
+def step_parallel(u, y, active, accepted, S, ring, weight, bias, work, k, min_samples, every,
+                  ridge, lb, ratio, rtol, threads):
+    """``threads``: numba's thread count now (``get_num_threads`` inside would keep numba
+    from caching this function)."""
+    n_chunks = (active.shape[0] + CH - 1) // CH
+    workers = max(1, min(threads, work.shape[0], n_chunks))
+    for w in prange(workers):
+        for c in range(w * n_chunks // workers, (w + 1) * n_chunks // workers):
+            _chunk(c, u, y, active, accepted, S, ring, weight, bias, work[w], k,
+                   min_samples, every, ridge, lb, ratio, rtol)
+'''
 
 
-@njit(**_OPTS)
-def _rows_step_serial(u, y, active, accepted, state, work, m, d, k, min_samples,
-                      rebuild_every, ridge, lb, ratio, rtol, chunk):
-    n_robots = u.shape[0]
-    for r0 in range(0, n_robots, chunk):
-        _chunk_step(r0, min(n_robots, r0 + chunk), u, y, active, accepted, state, work, m, d,
-                    k, min_samples, rebuild_every, ridge, lb, ratio, rtol)
+def module_source(m: int, d: int, bias_ridge: bool, chunk: int = CHUNK) -> str:
+    """The whole generated module for sizes m, d."""
+    rows = scratch_rows(m, d)
+    consts = "\n".join(f"R_{name} = {off}" for name, off in rows.items() if name != "LEN")
+    return (
+        f'"""Generated by resadapt.learning._kernels_batched for m = {m}, d = {d}, '
+        f'bias_ridge = {bias_ridge}, chunk = {chunk}; do not edit."""\n\n'
+        "import numpy as np\n"
+        "from numba import njit, prange\n\n"
+        "from resadapt.learning._kernels import _rebuild, _solve\n"
+        "from resadapt.learning._layout import MAX_ABS\n\n"
+        '_OPTS = {"cache": True, "_nrt": False, "error_model": "numpy"}\n'
+        f"M, D, CH = {m}, {d}, {chunk}\n"
+        f"{consts}\n"
+        f"S_LEN = {state_rows(m, d)['LEN'] * chunk}\n"
+        f"T_LEN = {rows['LEN'] * chunk}\n"
+        + lane_source(m, d, bias_ridge, chunk) + _DRIVER
+    )
+
+
+def work_length(m: int, d: int, k: int, chunk: int = CHUNK) -> int:
+    """float64 values of one worker's scratch: the chunk's block, padded samples, rebuild."""
+    rebuild = k * (m + d) + 3 * m * m + 3 * m * d + 2 * (m + d) + 3 + d * m
+    return scratch_rows(m, d)["LEN"] * chunk + chunk * (m + d) + rebuild
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("NUMBA_CACHE_DIR") or os.environ.get("XDG_CACHE_HOME")
+    base = Path(root) if root else Path.home() / ".cache"
+    for folder in (base / "resadapt-kernels", Path(tempfile.gettempdir()) / "resadapt-kernels"):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            return folder
+        except OSError:
+            continue
+    raise OSError("no writable folder for the generated batched kernels")
 
 
 @functools.cache
-def rows_kernel(m: int, d: int, parallel: bool = True):
-    """``step(u, y, active, accepted, state, work, k, min_samples, rebuild_every, ridge, lb,
-    ratio, rtol, chunk)`` compiled for sizes m, d (closure constants, as ``window_kernel``);
-    chunks of robots in numba's threads if ``parallel``."""
-    m, d = int(m), int(d)
-    driver = _rows_step_parallel if parallel else _rows_step_serial
-
-    def step(u, y, active, accepted, state, work, k, min_samples, rebuild_every, ridge, lb,
-             ratio, rtol, chunk):
-        driver(u, y, active, accepted, state, work, m, d, k, min_samples, rebuild_every,
-               ridge, lb, ratio, rtol, chunk)
-
-    return njit(cache=True)(step)
+def batched_kernels(m: int, d: int, bias_ridge: bool):
+    """The generated module for (m, d, bias_ridge), imported from its cached file."""
+    source = module_source(m, d, bias_ridge)
+    own = [Path(__file__), Path(__file__).with_name("_kernels.py")]
+    digest = hashlib.sha1(source.encode())
+    for path in own:
+        digest.update(path.read_bytes())
+    name = f"resadapt_batched_m{m}_d{d}_{'b' if bias_ridge else 'f'}_{digest.hexdigest()[:12]}"
+    path = _cache_dir() / f"{name}.py"
+    if not path.exists():
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(source)
+        os.replace(tmp, path)
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module

@@ -9,9 +9,6 @@ from resadapt.learning._common import as_array, load_kernels, positive_int, read
 from resadapt.learning._protocol import constructor_repr
 from resadapt.learning.window import CHURN_RATIO, PIVOT_RTOL, SlidingWindowRidge, window_settings
 
-# robots per cache-resident chunk of the compiled kernel (chunks run in parallel threads)
-CHUNK = 128
-
 
 class BatchedSlidingWindowRidge:
     """``n_robots`` independent ``SlidingWindowRidge`` learners with a leading robot axis.
@@ -22,10 +19,11 @@ class BatchedSlidingWindowRidge:
     equal those of a single ``SlidingWindowRidge`` fed the same rows (bitwise with the numba
     backend; the numpy backend literally holds N single learners).
 
-    The compiled kernel stores the state robot-last and vectorizes across robots, in chunks
-    of ``CHUNK`` robots spread over numba's threads when ``parallel`` (numba.set_num_threads
-    sets how many). On a machine whose cores are already busy (e.g. one sweep worker per core)
-    pass ``parallel=False``: oversubscribed threads wait on each other.
+    The compiled kernel stores the state in chunks of ``_kernels_batched.CHUNK`` robots, robot
+    last, and runs the same instruction on several robots at once; chunks are spread over
+    numba's threads when ``parallel`` (numba.set_num_threads sets how many). On a machine
+    whose cores are already busy (e.g. one sweep worker per core) pass ``parallel=False``:
+    oversubscribed threads wait on each other.
     """
 
     def __init__(
@@ -72,25 +70,36 @@ class BatchedSlidingWindowRidge:
 
     # ---- state -----------------------------------------------------------------------------
     def _allocate(self) -> None:
-        from resadapt.learning._kernels_batched import STATE_FIELDS, WORK_FIELDS, allocate
+        from numba import config
+
+        from resadapt.learning._kernels_batched import CHUNK, state_rows, work_length
 
         n, m, d, k = self._n, self._m, self._d, self._k
-        self._state = allocate(n, m, d, k, STATE_FIELDS)
-        self._work = allocate(n, m, d, k, WORK_FIELDS)
-        self._st = dict(zip(STATE_FIELDS, self._state, strict=True))
+        chunks = -(-n // CHUNK)
+        self._rows = state_rows(m, d)
+        # robot r is lane r % CHUNK of chunk r // CHUNK; a row holds one scalar of every lane
+        self._state = np.zeros((chunks, self._rows["LEN"], CHUNK))
+        self._ring = np.zeros((chunks, k, m + d, CHUNK))
+        self._weight = np.zeros((d, m, n))
+        self._bias = np.zeros((d, n))
+        self._work = np.zeros((max(1, int(config.NUMBA_NUM_THREADS)), work_length(m, d, k)))
         self._accepted = np.zeros(n, dtype=np.bool_)
 
     def _bind(self) -> None:
         """The compiled kernel and read-only views (rebuilt after unpickling)."""
-        from resadapt.learning._kernels_batched import rows_kernel
+        from numba import get_num_threads
 
-        self._kernel = rows_kernel(self._m, self._d, bool(self.parallel))
-        self._views = (read_only(self._st["weight"]), read_only(self._st["bias"]))
+        from resadapt.learning._kernels_batched import batched_kernels
+
+        self._threads = get_num_threads
+        module = batched_kernels(self._m, self._d, self._lb > 0.0)
+        self._kernel = module.step_parallel if self.parallel else module.step_serial
+        self._views = (read_only(self._weight), read_only(self._bias))
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state.pop("_kernel", None)
-        state.pop("_views", None)
+        for key in ("_kernel", "_views", "_threads"):
+            state.pop(key, None)
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -112,11 +121,12 @@ class BatchedSlidingWindowRidge:
         if self.resolved_backend == "numpy":
             return np.array([bool(a) and s.learn_one(ui, li)
                              for s, ui, li, a in zip(self._singles, u, label, active, strict=True)])
-        u = np.ascontiguousarray(u)
-        label = np.ascontiguousarray(label)
-        self._kernel(u, label, active, self._accepted, self._state, self._work, self._k,
-                     self._min_samples, self._every, self._lam, self._lb, CHURN_RATIO,
-                     PIVOT_RTOL, CHUNK)
+        self._kernel(np.ascontiguousarray(u).reshape(-1),
+                     np.ascontiguousarray(label).reshape(-1), active, self._accepted,
+                     self._state.reshape(-1), self._ring.reshape(-1),
+                     self._weight.reshape(self._d * self._m, self._n), self._bias, self._work,
+                     self._k, self._min_samples, self._every, self._lam, self._lb, CHURN_RATIO,
+                     PIVOT_RTOL, self._threads())
         return self._accepted.copy()
 
     def predict(self, u) -> np.ndarray:
@@ -129,14 +139,14 @@ class BatchedSlidingWindowRidge:
         """Residual weights (N, d, m), a copy; zero for robots not ``ready``."""
         if self.resolved_backend == "numpy":
             return np.stack([s.weight for s in self._singles])
-        return np.ascontiguousarray(self._st["weight"].transpose(2, 0, 1))
+        return np.ascontiguousarray(self._weight.transpose(2, 0, 1))
 
     @property
     def bias(self) -> np.ndarray:
         """Residual biases (N, d), a copy."""
         if self.resolved_backend == "numpy":
             return np.stack([s.bias for s in self._singles])
-        return np.ascontiguousarray(self._st["bias"].T)
+        return np.ascontiguousarray(self._bias.T)
 
     def parameter_views(self) -> tuple[np.ndarray, np.ndarray]:
         """Read-only live views of weight (d, m, N) and bias (d, N), robots last (no copy).
@@ -150,17 +160,17 @@ class BatchedSlidingWindowRidge:
     @property
     def n_samples(self) -> np.ndarray:
         """Samples in each robot's window (N,)."""
-        return self._counter("n", "n_samples")
+        return self._counter("N", "n_samples")
 
     @property
     def n_rejected(self) -> np.ndarray:
         """Refused (non-finite) samples per robot (N,)."""
-        return self._counter("rejected", "n_rejected")
+        return self._counter("REJECTED", "n_rejected")
 
     @property
     def n_rebuilds(self) -> np.ndarray:
         """Exact recomputations of the statistics per robot (N,), diagnostic."""
-        return self._counter("rebuilds", "n_rebuilds")
+        return self._counter("REBUILDS", "n_rebuilds")
 
     @property
     def ready(self) -> np.ndarray:
@@ -170,7 +180,8 @@ class BatchedSlidingWindowRidge:
     def _counter(self, key: str, attribute: str) -> np.ndarray:
         if self.resolved_backend == "numpy":
             return np.array([getattr(s, attribute) for s in self._singles], dtype=np.int64)
-        return self._st[key].copy()
+        row = self._state[:, self._rows[key], :].reshape(-1)[:self._n]
+        return row.astype(np.int64)
 
     def reset(self, robots=None) -> None:
         """Forget everything, for all robots or only those selected (indices or bool mask)."""
@@ -179,13 +190,14 @@ class BatchedSlidingWindowRidge:
             for i in picked:
                 self._singles[int(i)].reset()
             return
-        if robots is None:
-            for a in self._state:
-                a[...] = 0
-            return
-        sel = np.arange(self._n)[robots]
-        for a in self._state:
-            a[..., sel] = 0
+        from resadapt.learning._kernels_batched import CHUNK
+
+        picked = np.arange(self._n) if robots is None else np.arange(self._n)[robots]
+        chunk, lane = np.divmod(picked, CHUNK)
+        self._state[chunk, :, lane] = 0.0
+        self._ring[chunk, :, :, lane] = 0.0
+        self._weight[..., picked] = 0.0
+        self._bias[..., picked] = 0.0
 
     def __repr__(self) -> str:
         return constructor_repr(self, ("n_robots", "n_inputs", "n_outputs", "window", "ridge",

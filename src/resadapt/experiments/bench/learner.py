@@ -118,15 +118,9 @@ def batched_traffic(m: int, d: int, k: int) -> dict:
     read and written once (the kernel processes robots in chunks sized so that it can stay
     in cache).
     """
-    from resadapt.learning._kernels_batched import STATE_FIELDS, WORK_FIELDS
+    from resadapt.learning._kernels_batched import per_robot_values
 
-    sizes = {"k": 1, "m": m, "d": d}
-
-    def per_robot(code: str) -> int:
-        return math.prod(sizes[c] for c in code.lstrip("i").replace("N", ""))
-
-    state = sum(per_robot(code) for code in STATE_FIELDS.values())
-    work = sum(per_robot(code) for code in WORK_FIELDS.values())
+    state, work = per_robot_values(m, d)
     rebuild = k * (m + d) / (REBUILD_WINDOWS * k)  # ring read once per rebuild, amortized
     inputs = m + d
     state_bytes = 8 * (2 * state + rebuild + inputs)
