@@ -134,6 +134,7 @@ def _cmd_run(args) -> int:
         from resadapt.robots import get_robot
 
         status = (f"FELL at {s['survived_s']:.2f} s ({s['fall_reason']})" if s["fell"]
+                  else f"STALLED at {s['stalled_at_s']:.2f} s" if s.get("stalled")
                   else get_robot(args.robot).verdict)
         if s.get("scenario_overridden"):
             status += (f" (scenario {s['scenario']}'s {', '.join(s['scenario_overridden'])} "

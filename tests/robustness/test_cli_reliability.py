@@ -421,3 +421,57 @@ def test_run_whose_set_replaces_its_scenario_says_so(tmp_path, capsys):
     assert main(["run", "arm", "--scenario", "payload", "--duration", "0.05", "--no-plots",
                  "--json", "--out", str(tmp_path / "r")]) == 0
     assert "scenario_overridden" not in json.loads(capsys.readouterr().out.splitlines()[-1])
+
+
+# -- a robot that stays up but stops walking is "stalled", not walking ---------------------
+
+def _walk(t, speed, step_period=0.2):
+    return {"t": t, "hip_x": speed * t, "stance": np.floor(t / step_period) % 2}
+
+
+def test_biped_stall_is_no_step_or_no_progress_for_2_s():
+    from resadapt.robots.biped.robot import biped_stalled_at
+
+    t = np.arange(0, 6, 0.001)
+    assert biped_stalled_at(_walk(t, 0.7)) is None
+    standing = _walk(t, 0.7)
+    standing["stance"] = np.where(t < 1.0, standing["stance"], 0.0)  # last step before 1 s
+    standing["hip_x"] = np.minimum(standing["hip_x"], 0.7)
+    assert 2.75 < biped_stalled_at(standing) < 3.05  # last step at 0.8 s, 2 s later
+    rocking = _walk(t, 0.01)  # keeps switching stance, goes nowhere
+    assert biped_stalled_at(rocking) == pytest.approx(2.0, abs=0.01)
+    assert biped_stalled_at(_walk(np.arange(0, 1.5, 0.001), 0.0)) is None  # too short to say
+
+
+def test_quadruped_stall_is_not_following_the_command():
+    from resadapt.robots.quadruped.robot import quadruped_stalled_at
+
+    t = np.arange(0, 8, 0.002)
+    cmd = np.full_like(t, 0.5)
+    follows = {"t": t, "vx": 0.47 + 0.05 * np.sin(20 * t), "vx_cmd": cmd}
+    assert quadruped_stalled_at(follows) is None
+    stops = {"t": t, "vx": np.where(t < 3, 0.5, 0.0), "vx_cmd": cmd}
+    assert 3.5 < quadruped_stalled_at(stops) < 5.0
+    in_place = {"t": t, "vx": np.zeros_like(t), "vx_cmd": np.zeros_like(t)}
+    assert quadruped_stalled_at(in_place) is None  # nothing commanded, nothing to follow
+
+
+def test_stalled_biped_run_is_reported_as_stalled_and_keeps_fell(tmp_path, capsys):
+    from resadapt.experiments.demo import verdict
+
+    assert main(["run", "biped", "--controller", "nominal", "--set", "mass_scale.left_femur=3",
+                 "--set", "mass_scale.right_femur=3", "--duration", "3", "--no-plots", "--json",
+                 "--out", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    summary = json.loads(out[-1])
+    assert summary["stalled"] and 2.0 <= summary["stalled_at_s"] <= 3.0
+    assert summary["fell"] is False and summary["fall_reason"] is None
+    assert "STALLED at" in out[0] and "walked" not in out[0]
+    assert verdict(summary, "walked").startswith("stalled at")
+
+
+def test_walking_run_is_not_stalled(tmp_path, capsys):
+    assert main(["run", "arm", "--duration", "0.05", "--no-plots", "--json",
+                 "--out", str(tmp_path / "r")]) == 0
+    summary = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert summary["stalled"] is False and summary["stalled_at_s"] is None

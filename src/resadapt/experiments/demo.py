@@ -74,6 +74,8 @@ def verdict(summary: dict, word: str | None = None) -> str:
     20.00 s"); ``word`` if given, else looked up from the summary's robot."""
     if summary["fell"]:
         return f"fell at {summary['survived_s']:.2f} s"
+    if summary.get("stalled"):  # upright but not walking: never "walked"
+        return f"stalled at {summary['stalled_at_s']:.2f} s"
     if word is None:
         from resadapt.experiments.plots import robot_spec
 

@@ -142,6 +142,12 @@ def execute(request: RunRequest, on_step=None, on_build=None) -> RunOutcome:
         "sensor_faults": int(robot.sensor_faults),
         "sim_warnings": warnings.summary(),
     }
+    # A robot that stays up but stops walking (RobotSpec's robots may say when) is its own
+    # outcome beside a fall, so that no table calls it walking.
+    stalled_at = getattr(robot, "stalled_at", None)
+    stall = stalled_at(loop.series) if stalled_at is not None else None
+    summary["stalled"] = stall is not None
+    summary["stalled_at_s"] = None if stall is None else round(float(stall), 6)
     overridden = scenario_overridden(scenario.overrides, request.overrides)
     if overridden:  # the scenario's name alone would describe another run
         summary["scenario_overridden"] = overridden

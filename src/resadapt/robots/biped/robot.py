@@ -274,6 +274,31 @@ class BipedRobot(SampleAccounting):
     def metrics(self, series: dict[str, np.ndarray]) -> dict[str, float]:
         return biped_metrics(series)
 
+    def stalled_at(self, series: dict[str, np.ndarray]) -> float | None:
+        return biped_stalled_at(series)
+
+
+# A walking RABBIT changes stance about 5 times a second and covers ~1.4 m in 2 s; a rocking
+# one that stays upright would otherwise be summarised as walking.
+STALL_WINDOW_S = 2.0
+STALL_MIN_PROGRESS_M = 0.1
+
+
+def biped_stalled_at(series: dict[str, np.ndarray], window_s: float = STALL_WINDOW_S,
+                     min_progress_m: float = STALL_MIN_PROGRESS_M) -> float | None:
+    """The first time [s] at which the biped has taken no step (no stance change), or moved
+    its hip forward less than ``min_progress_m``, over the last ``window_s``; None if never."""
+    t = series.get("t", np.zeros(0))
+    if t.size == 0 or t[-1] - t[0] < window_s:
+        return None
+    steps = np.concatenate([[0], np.cumsum(np.diff(series["stance"]) != 0)])
+    x = series["hip_x"]
+    j = np.searchsorted(t, t - window_s + 1e-9)  # first sample inside the window
+    full = t - t[0] >= window_s - 1e-9
+    stalled = full & ((steps == steps[j]) | (x - x[j] < min_progress_m))
+    hits = np.flatnonzero(stalled)
+    return float(t[hits[0]]) if hits.size else None
+
 
 def biped_metrics(series: dict[str, np.ndarray]) -> dict[str, float]:
     """steps, rms_output_error [rad], rms_torque / peak_torque [N m], mean_forward_speed [m/s],

@@ -261,6 +261,9 @@ class QuadrupedRobot(SampleAccounting):
         self._fill_record(self._state)
         return self._rec
 
+    def stalled_at(self, series: dict[str, np.ndarray]) -> float | None:
+        return quadruped_stalled_at(series)
+
     def metrics(self, series: dict[str, np.ndarray]) -> dict[str, float]:
         t = series.get("t", np.zeros(0))
         if t.size == 0:
@@ -325,3 +328,32 @@ def _residual_step(config: QuadrupedConfig) -> ResidualStep:
 
 def build(config: QuadrupedConfig, controller: str, seed: int) -> QuadrupedRobot:
     return QuadrupedRobot(config, controller, seed)
+
+
+# The A1 has stopped following its command when, over 2 s, it covers less than a quarter of
+# the commanded forward distance (a trot in place, |command| < 5 cm/s, never stalls).
+STALL_WINDOW_S = 2.0
+STALL_SPEED_FRACTION = 0.25
+STALL_MIN_COMMAND_MPS = 0.05
+
+
+def quadruped_stalled_at(series: dict[str, np.ndarray],
+                         window_s: float = STALL_WINDOW_S) -> float | None:
+    """The first time [s] at which the mean forward speed over the last ``window_s`` is below
+    STALL_SPEED_FRACTION of the mean commanded one; None if never."""
+    t = series.get("t", np.zeros(0))
+    if t.size == 0 or t[-1] - t[0] < window_s:
+        return None
+    sums_v = np.concatenate([[0.0], np.cumsum(series["vx"])])
+    sums_c = np.concatenate([[0.0], np.cumsum(series["vx_cmd"])])
+    i = np.arange(t.size)
+    j = np.searchsorted(t, t - window_s + 1e-9)
+    n = i + 1 - j
+    mean_v = (sums_v[i + 1] - sums_v[j]) / n
+    mean_c = (sums_c[i + 1] - sums_c[j]) / n
+    full = t - t[0] >= window_s - 1e-9
+    commanded = np.abs(mean_c) >= STALL_MIN_COMMAND_MPS
+    stalled = full & commanded & (mean_v * np.sign(mean_c)
+                                  < STALL_SPEED_FRACTION * np.abs(mean_c))
+    hits = np.flatnonzero(stalled)
+    return float(t[hits[0]]) if hits.size else None
