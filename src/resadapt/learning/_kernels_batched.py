@@ -85,6 +85,17 @@ def per_robot_values(m: int, d: int) -> tuple[int, int]:
     return state, scratch_rows(m, d)["LEN"] - state_rows(m, d)["LEN"]
 
 
+# The kernel's arguments besides the samples: one float64 buffer holding every array of the
+# learner (fewer arguments: numba's call costs about 0.1 us per argument), and the entries of
+# its integer and real settings vectors.
+(I_K, I_MIN_SAMPLES, I_REBUILD_EVERY, I_THREADS, I_WORKERS, I_STATE, I_RING, I_PUBLISHED,
+ I_WORK, I_WORK_LEN, I_LEN) = range(11)
+F_RIDGE, F_RIDGE_BIAS, F_CHURN, F_RTOL, F_LEN = range(5)
+ARGUMENT_INDICES = ("I_K", "I_MIN_SAMPLES", "I_REBUILD_EVERY", "I_THREADS", "I_WORKERS",
+                    "I_STATE", "I_RING", "I_PUBLISHED", "I_WORK", "I_WORK_LEN",
+                    "F_RIDGE", "F_RIDGE_BIAS", "F_CHURN", "F_RTOL")
+
+
 # ---- generated straight-line code, one lane ------------------------------------------------
 
 class _Emitter:
@@ -277,7 +288,7 @@ def _substitute(e: _Emitter, m: int, d: int, bias_ridge: bool) -> None:
         e(f"{at('BT', c)} = b{c} * shrink")
 
 
-def lane_source(m: int, d: int, bias_ridge: bool, chunk: int = CHUNK) -> str:
+def lane_source(m: int, d: int, bias_ridge: bool, chunk: int) -> str:
     """Source of the generated functions ``lanes_intake``, ``lanes_slide``, ``lanes_solve``."""
     rows = scratch_rows(m, d)
     out = []
@@ -397,11 +408,12 @@ def _rebuild_lanes(T, ring, tmp, nr, k, ridge, lb, rtol):
 
 
 @njit(**_OPTS)
-def _publish(T, weight, bias, r0, nr, every_lane):
-    """This step's solution to the published (d * m, N) weight and (d, N) bias rows."""
+def _publish(T, published, n_robots, r0, nr, every_lane):
+    """This step's solution to the published weight (d, m, N) and bias (d, N), which follow
+    each other in ``published``: d * m + d rows of N."""
     sv = T[R_SOLVE * CH:(R_SOLVE + 1) * CH]
     for q in range(D * M + D):
-        dst = weight[q, r0:r0 + nr] if q < D * M else bias[q - D * M, r0:r0 + nr]
+        dst = published[q * n_robots + r0:q * n_robots + r0 + nr]
         src = T[(R_WT + q) * CH:(R_WT + q + 1) * CH]
         if every_lane:
             for r in range(nr):
@@ -412,23 +424,24 @@ def _publish(T, weight, bias, r0, nr, every_lane):
 
 
 @njit(**_OPTS)
-def _chunk(c, u, y, active, accepted, S, ring, weight, bias, work, k, min_samples, every,
-           ridge, lb, ratio, rtol):
+def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
+    k, min_samples, every = ints[I_K], ints[I_MIN_SAMPLES], ints[I_REBUILD_EVERY]
+    ridge, lb, ratio, rtol = reals[F_RIDGE], reals[F_RIDGE_BIAS], reals[F_CHURN], reals[F_RTOL]
     n_robots = active.shape[0]
     r0 = c * CH
     nr = min(CH, n_robots - r0)
-    block = S[c * S_LEN:(c + 1) * S_LEN]
-    ring_len = k * (M + D) * CH
-    ring_c = ring[c * ring_len:(c + 1) * ring_len]
-    T = work[:T_LEN]
-    _copy(T, block)
     any_active = False
-    for r in range(CH):
-        a = r < nr and active[r0 + r]
-        T[R_ACT * CH + r] = 1.0 if a else 0.0
-        any_active = any_active or a
+    for r in range(nr):
+        any_active = any_active or active[r0 + r]
     if not any_active:
         return
+    block = buf[ints[I_STATE] + c * S_LEN:ints[I_STATE] + (c + 1) * S_LEN]
+    ring_len = k * (M + D) * CH
+    ring = buf[ints[I_RING] + c * ring_len:ints[I_RING] + (c + 1) * ring_len]
+    T = work[:T_LEN]
+    _copy(T, block)
+    for r in range(CH):
+        T[R_ACT * CH + r] = 1.0 if r < nr and active[r0 + r] else 0.0
     if nr == CH:
         uc = u[r0 * M:(r0 + CH) * M]
         yc = y[r0 * D:(r0 + CH) * D]
@@ -449,46 +462,48 @@ def _chunk(c, u, y, active, accepted, S, ring, weight, bias, work, k, min_sample
         any_solve = any_solve or s
         every_solve = every_solve and s
     if any_ok:
-        _exchange(T, ring_c, nr)
+        _exchange(T, ring, nr)
         lanes_slide(T, ratio)
         if any_solve:
             lanes_solve(T, ridge, lb, rtol)
         for r in range(nr):
             any_need = any_need or T[R_NEED * CH + r] != 0.0
         if any_need:
-            _rebuild_lanes(T, ring_c, work[T_LEN + CH * (M + D):], nr, k, ridge, lb, rtol)
+            _rebuild_lanes(T, ring, work[T_LEN + CH * (M + D):], nr, k, ridge, lb, rtol)
         if any_solve:
-            _publish(T, weight, bias, r0, nr, every_solve)
+            _publish(T, buf[ints[I_PUBLISHED]:], n_robots, r0, nr, every_solve)
     _copy(block, T[:S_LEN])
 
 
 @njit(**_OPTS)
-def step_serial(u, y, active, accepted, S, ring, weight, bias, work, k, min_samples, every,
-                ridge, lb, ratio, rtol, threads):
-    n_chunks = (active.shape[0] + CH - 1) // CH
-    for c in range(n_chunks):
-        _chunk(c, u, y, active, accepted, S, ring, weight, bias, work[0], k, min_samples,
-               every, ridge, lb, ratio, rtol)
+def step_serial(u, y, active, accepted, buf, ints, reals):
+    """One step of every robot, chunk after chunk in this thread."""
+    work = buf[ints[I_WORK]:ints[I_WORK] + ints[I_WORK_LEN]]
+    for c in range((active.shape[0] + CH - 1) // CH):
+        _chunk(c, u, y, active, accepted, buf, ints, reals, work)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_parallel(u, y, active, accepted, S, ring, weight, bias, work, k, min_samples, every,
-                  ridge, lb, ratio, rtol, threads):
-    """``threads``: numba's thread count now (``get_num_threads`` inside would keep numba
-    from caching this function)."""
+def step_parallel(u, y, active, accepted, buf, ints, reals):
+    """One step of every robot, contiguous shares of the chunks in ``ints[I_THREADS]`` of
+    numba's threads (passed in: ``get_num_threads`` inside would keep numba from caching)."""
     n_chunks = (active.shape[0] + CH - 1) // CH
-    workers = max(1, min(threads, work.shape[0], n_chunks))
+    workers = max(1, min(ints[I_THREADS], ints[I_WORKERS], n_chunks))
     for w in prange(workers):
+        o = ints[I_WORK] + w * ints[I_WORK_LEN]
+        work = buf[o:o + ints[I_WORK_LEN]]
         for c in range(w * n_chunks // workers, (w + 1) * n_chunks // workers):
-            _chunk(c, u, y, active, accepted, S, ring, weight, bias, work[w], k,
-                   min_samples, every, ridge, lb, ratio, rtol)
+            _chunk(c, u, y, active, accepted, buf, ints, reals, work)
 '''
 
 
-def module_source(m: int, d: int, bias_ridge: bool, chunk: int = CHUNK) -> str:
+def module_source(m: int, d: int, bias_ridge: bool, chunk: int) -> str:
     """The whole generated module for sizes m, d."""
     rows = scratch_rows(m, d)
-    consts = "\n".join(f"R_{name} = {off}" for name, off in rows.items() if name != "LEN")
+    consts = {"M": m, "D": d, "CH": chunk,
+              **{f"R_{name}": off for name, off in rows.items() if name != "LEN"},
+              **{name: globals()[name] for name in ARGUMENT_INDICES},
+              "S_LEN": state_rows(m, d)["LEN"] * chunk, "T_LEN": rows["LEN"] * chunk}
     return (
         f'"""Generated by resadapt.learning._kernels_batched for m = {m}, d = {d}, '
         f'bias_ridge = {bias_ridge}, chunk = {chunk}; do not edit."""\n\n'
@@ -497,15 +512,12 @@ def module_source(m: int, d: int, bias_ridge: bool, chunk: int = CHUNK) -> str:
         "from resadapt.learning._kernels import _rebuild, _solve\n"
         "from resadapt.learning._layout import MAX_ABS\n\n"
         '_OPTS = {"cache": True, "_nrt": False, "error_model": "numpy"}\n'
-        f"M, D, CH = {m}, {d}, {chunk}\n"
-        f"{consts}\n"
-        f"S_LEN = {state_rows(m, d)['LEN'] * chunk}\n"
-        f"T_LEN = {rows['LEN'] * chunk}\n"
+        + "".join(f"{name} = {value}\n" for name, value in consts.items())
         + lane_source(m, d, bias_ridge, chunk) + _DRIVER
     )
 
 
-def work_length(m: int, d: int, k: int, chunk: int = CHUNK) -> int:
+def work_length(m: int, d: int, k: int, chunk: int) -> int:
     """float64 values of one worker's scratch: the chunk's block, padded samples, rebuild."""
     rebuild = k * (m + d) + 3 * m * m + 3 * m * d + 2 * (m + d) + 3 + d * m
     return scratch_rows(m, d)["LEN"] * chunk + chunk * (m + d) + rebuild
@@ -524,14 +536,15 @@ def _cache_dir() -> Path:
 
 
 @functools.cache
-def batched_kernels(m: int, d: int, bias_ridge: bool):
-    """The generated module for (m, d, bias_ridge), imported from its cached file."""
-    source = module_source(m, d, bias_ridge)
+def batched_kernels(m: int, d: int, bias_ridge: bool, chunk: int):
+    """The generated module for (m, d, bias_ridge, chunk), imported from its cached file."""
+    source = module_source(m, d, bias_ridge, chunk)
     own = [Path(__file__), Path(__file__).with_name("_kernels.py")]
     digest = hashlib.sha1(source.encode())
     for path in own:
         digest.update(path.read_bytes())
-    name = f"resadapt_batched_m{m}_d{d}_{'b' if bias_ridge else 'f'}_{digest.hexdigest()[:12]}"
+    name = (f"resadapt_batched_m{m}_d{d}_c{chunk}_{'b' if bias_ridge else 'f'}_"
+            f"{digest.hexdigest()[:12]}")
     path = _cache_dir() / f"{name}.py"
     if not path.exists():
         tmp = path.with_suffix(f".{os.getpid()}.tmp")

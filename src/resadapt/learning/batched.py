@@ -70,35 +70,67 @@ class BatchedSlidingWindowRidge:
 
     # ---- state -----------------------------------------------------------------------------
     def _allocate(self) -> None:
+        """One float64 buffer for every array of the kernel (see ``_bind``), and the kernel's
+        integer and real settings."""
         from numba import config
 
-        from resadapt.learning._kernels_batched import CHUNK, state_rows, work_length
+        from resadapt.learning import _kernels_batched as kb
 
         n, m, d, k = self._n, self._m, self._d, self._k
-        chunks = -(-n // CHUNK)
-        self._rows = state_rows(m, d)
-        # robot r is lane r % CHUNK of chunk r // CHUNK; a row holds one scalar of every lane
-        self._state = np.zeros((chunks, self._rows["LEN"], CHUNK))
-        self._ring = np.zeros((chunks, k, m + d, CHUNK))
-        self._weight = np.zeros((d, m, n))
-        self._bias = np.zeros((d, n))
-        self._work = np.zeros((max(1, int(config.NUMBA_NUM_THREADS)), work_length(m, d, k)))
+        self._chunk = kb.CHUNK
+        chunks = -(-n // self._chunk)
+        workers = max(1, int(config.NUMBA_NUM_THREADS))
+        work = kb.work_length(m, d, k, self._chunk)
+        sizes = [chunks * kb.state_rows(m, d)["LEN"] * self._chunk,  # state
+                 chunks * k * (m + d) * self._chunk,                  # ring buffers
+                 (d * m + d) * n,                                     # weight, bias
+                 workers * work]                                      # per-thread scratch
+        offsets = np.cumsum([0, *sizes])
+        self._buf = np.zeros(int(offsets[-1]))
+        ints = np.zeros(kb.I_LEN, dtype=np.int64)
+        ints[[kb.I_STATE, kb.I_RING, kb.I_PUBLISHED, kb.I_WORK]] = offsets[:4]
+        ints[kb.I_K], ints[kb.I_MIN_SAMPLES], ints[kb.I_REBUILD_EVERY] = k, self._min_samples, \
+            self._every
+        ints[kb.I_WORKERS], ints[kb.I_WORK_LEN] = workers, work
+        reals = np.zeros(kb.F_LEN)
+        reals[[kb.F_RIDGE, kb.F_RIDGE_BIAS, kb.F_CHURN, kb.F_RTOL]] = (
+            self._lam, self._lb, CHURN_RATIO, PIVOT_RTOL)
+        self._ints, self._reals = ints, reals
         self._accepted = np.zeros(n, dtype=np.bool_)
 
     def _bind(self) -> None:
-        """The compiled kernel and read-only views (rebuilt after unpickling)."""
+        """The compiled kernel and the views of the buffer (rebuilt after unpickling)."""
         from numba import get_num_threads
 
-        from resadapt.learning._kernels_batched import batched_kernels
+        from resadapt.learning import _kernels_batched as kb
 
-        self._threads = get_num_threads
-        module = batched_kernels(self._m, self._d, self._lb > 0.0)
-        self._kernel = module.step_parallel if self.parallel else module.step_serial
+        n, m, d, k, ch = self._n, self._m, self._d, self._k, self._chunk
+        chunks = -(-n // ch)
+        rows = kb.state_rows(m, d)
+        ints, buf = self._ints, self._buf
+
+        def part(index, size):
+            return buf[ints[index]:ints[index] + size]
+
+        # robot r is lane r % ch of chunk r // ch; a row holds one scalar of every lane
+        self._rows = rows
+        self._state = part(kb.I_STATE, chunks * rows["LEN"] * ch).reshape(chunks, rows["LEN"], ch)
+        self._ring = part(kb.I_RING, chunks * k * (m + d) * ch).reshape(chunks, k, m + d, ch)
+        published = part(kb.I_PUBLISHED, (d * m + d) * n)
+        self._weight = published[:d * m * n].reshape(d, m, n)
+        self._bias = published[d * m * n:].reshape(d, n)
         self._views = (read_only(self._weight), read_only(self._bias))
+        self._threads = get_num_threads
+        module = kb.batched_kernels(m, d, self._lb > 0.0, ch)
+        self._kernel = module.step_parallel if self.parallel else module.step_serial
+        self._i_threads = kb.I_THREADS
+
+    _TRANSIENT = ("_rows", "_state", "_ring", "_weight", "_bias", "_views", "_threads",
+                  "_kernel", "_i_threads")
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for key in ("_kernel", "_views", "_threads"):
+        for key in self._TRANSIENT:
             state.pop(key, None)
         return state
 
@@ -121,12 +153,13 @@ class BatchedSlidingWindowRidge:
         if self.resolved_backend == "numpy":
             return np.array([bool(a) and s.learn_one(ui, li)
                              for s, ui, li, a in zip(self._singles, u, label, active, strict=True)])
-        self._kernel(np.ascontiguousarray(u).reshape(-1),
-                     np.ascontiguousarray(label).reshape(-1), active, self._accepted,
-                     self._state.reshape(-1), self._ring.reshape(-1),
-                     self._weight.reshape(self._d * self._m, self._n), self._bias, self._work,
-                     self._k, self._min_samples, self._every, self._lam, self._lb, CHURN_RATIO,
-                     PIVOT_RTOL, self._threads())
+        if not u.flags.c_contiguous:
+            u = np.ascontiguousarray(u)
+        if not label.flags.c_contiguous:
+            label = np.ascontiguousarray(label)
+        self._ints[self._i_threads] = self._threads()
+        self._kernel(u.reshape(-1), label.reshape(-1), active, self._accepted, self._buf,
+                     self._ints, self._reals)
         return self._accepted.copy()
 
     def predict(self, u) -> np.ndarray:
@@ -190,10 +223,8 @@ class BatchedSlidingWindowRidge:
             for i in picked:
                 self._singles[int(i)].reset()
             return
-        from resadapt.learning._kernels_batched import CHUNK
-
         picked = np.arange(self._n) if robots is None else np.arange(self._n)[robots]
-        chunk, lane = np.divmod(picked, CHUNK)
+        chunk, lane = np.divmod(picked, self._chunk)
         self._state[chunk, :, lane] = 0.0
         self._ring[chunk, :, :, lane] = 0.0
         self._weight[..., picked] = 0.0
