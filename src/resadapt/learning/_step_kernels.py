@@ -16,33 +16,9 @@ import math
 import numba
 import numpy as np
 
+from resadapt.learning import _step_layout as L
 from resadapt.learning._kernels import window_step
 from resadapt.learning._layout import O_B, O_W
-from resadapt.learning._step_layout import (
-    CHECK_HURWITZ,
-    CHECK_NONE,
-    CHECK_SYMMETRIC,
-    EV_FRESH,
-    EV_HAVE_YDD,
-    EV_HELD,
-    EV_USABLE,
-    P_ALPHA,
-    P_CHECK,
-    P_EVENT,
-    P_FALLBACK_NOW,
-    P_FALLBACKS,
-    P_HAVE_FILTER,
-    P_HAVE_HELD,
-    P_LEARNED,
-    P_LEARNED_NOW,
-    P_PARITY,
-    P_PREV_FRESH,
-    P_RATIO,
-    P_REFUSED,
-    P_ROWS,
-    P_SKIPPED,
-    workspace_layout,
-)
 
 _OPTS = {"cache": True, "error_model": "numpy"}
 
@@ -57,8 +33,8 @@ def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
     + b_held)[i]`` for the first r rows (what the nominal model got wrong). With alpha < 1 both
     pass through the same first-order low-pass (``out_*`` hold the filter state).
     """
-    rows = int(p[P_ROWS])
-    alpha = p[P_ALPHA]
+    rows = int(p[L.P_ROWS])
+    alpha = p[L.P_ALPHA]
     m = u_held.shape[0]
     label = np.empty(rows)
     u = np.empty(m)
@@ -73,7 +49,7 @@ def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
         u[j] = u_held[j] * scale[j]
         if not math.isfinite(u[j]):
             return False
-    if alpha < 1.0 and p[P_HAVE_FILTER] != 0.0:
+    if alpha < 1.0 and p[L.P_HAVE_FILTER] != 0.0:
         for i in range(rows):
             out_label[i] += alpha * (label[i] - out_label[i])
         for j in range(m):
@@ -83,7 +59,7 @@ def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
             out_label[i] = label[i]
         for j in range(m):
             out_u[j] = u[j]
-    p[P_HAVE_FILTER] = 1.0
+    p[L.P_HAVE_FILTER] = 1.0
     return True
 
 
@@ -93,10 +69,10 @@ def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, ke
 
     ``out_a = a_bar + weight * scale``, ``out_b = b_bar + bias`` on the first r rows (the
     nominal terms elsewhere); ``keep_* = a_bar, b_bar`` (the sample being formed). A failed
-    built-in check (``p[P_CHECK]``) applies the fallback here too.
+    built-in check (``p[L.P_CHECK]``) applies the fallback here too.
     """
     d, m = a_bar.shape
-    rows = int(p[P_ROWS])
+    rows = int(p[L.P_ROWS])
     for i in range(d):
         keep_b[i] = b_bar[i]
         out_b[i] = b_bar[i]
@@ -107,7 +83,7 @@ def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, ke
         out_b[i] += bias[i]
         for j in range(m):
             out_a[i, j] += weight[i, j] * scale[j]
-    if not gain_passes(int(p[P_CHECK]), keep_a, out_a, p[P_RATIO]):
+    if not gain_passes(int(p[L.P_CHECK]), keep_a, out_a, p[L.P_RATIO]):
         fall_back(out_a, keep_a, u_held, rows, out_b)
         return True
     return False
@@ -135,9 +111,9 @@ def fall_back(a, a_bar, u_held, rows, out_b):
 @numba.njit(**_OPTS)
 def gain_passes(kind, a_bar, a, ratio):
     """The built-in gain check ``kind`` (``CHECK_*``) on the nominal and corrected gains."""
-    if kind == CHECK_SYMMETRIC:
+    if kind == L.CHECK_SYMMETRIC:
         return symmetric_gain_passes(a_bar, a, ratio)
-    if kind == CHECK_HURWITZ:
+    if kind == L.CHECK_HURWITZ:
         return hurwitz_gain_passes(a_bar, a, ratio)
     return True
 
@@ -258,7 +234,7 @@ def update_kernel(m: int, d: int, r: int):
     learner is a compiled ``SlidingWindowRidge`` (flat state f, s), as ``learn`` then
     ``correct`` do it in Python.
 
-    From the event code ``ws[P_EVENT]`` (fresh reading, usable sample, ydd given): label the
+    From the event code ``ws[L.P_EVENT]`` (fresh reading, usable sample, ydd given): label the
     held sample with ``ydd`` and learn it, or count it skipped (its difference spans a held
     reading), or drop it; then the corrected model of (a_bar, b_bar) into the workspace, the
     built-in gain check and its fallback, a_bar and b_bar kept as the forming sample. Counters
@@ -266,7 +242,7 @@ def update_kernel(m: int, d: int, r: int):
     nothing changed). The sizes are compile-time constants, as in the learner's own kernel.
     """
     m, d, r = int(m), int(d), int(r)
-    lay = workspace_layout(m, d, r)
+    lay = L.workspace_layout(m, d, r)
     o_scale, o_u, o_a, o_b = lay["scale"], lay["u_held"], lay["a"], lay["b"]
     o_cov, o_label = lay["covariate"], lay["label"]
     o_slot_a, o_slot_b = lay["slot_a"], lay["slot_b"]  # (slot 0, slot 1) offsets
@@ -276,23 +252,23 @@ def update_kernel(m: int, d: int, r: int):
         if (ydd.shape[0] < r or a_bar.shape[0] != d or a_bar.shape[1] != m
                 or b_bar.shape[0] != d):
             return -1
-        event = int(ws[P_EVENT])
-        if (event & EV_HELD) != 0:  # hold() since the last step: the formed sample is held
-            ws[P_PARITY] = 1.0 - ws[P_PARITY]
-            ws[P_HAVE_HELD] = 1.0
-        fresh = (event & EV_FRESH) != 0
-        spans_held = not (fresh and ws[P_PREV_FRESH] != 0.0)
-        ws[P_PREV_FRESH] = 1.0 if fresh else 0.0
-        ws[P_LEARNED_NOW] = 0.0
-        held = int(ws[P_PARITY])
+        event = int(ws[L.P_EVENT])
+        if (event & L.EV_HELD) != 0:  # hold() since the last step: the formed sample is held
+            ws[L.P_PARITY] = 1.0 - ws[L.P_PARITY]
+            ws[L.P_HAVE_HELD] = 1.0
+        fresh = (event & L.EV_FRESH) != 0
+        spans_held = not (fresh and ws[L.P_PREV_FRESH] != 0.0)
+        ws[L.P_PREV_FRESH] = 1.0 if fresh else 0.0
+        ws[L.P_LEARNED_NOW] = 0.0
+        held = int(ws[L.P_PARITY])
         form = 1 - held
         oha, ohb = o_slot_a[held], o_slot_b[held]
         ofa, ofb = o_slot_a[form], o_slot_b[form]
-        if ws[P_HAVE_HELD] != 0.0 and (event & EV_USABLE) != 0:
+        if ws[L.P_HAVE_HELD] != 0.0 and (event & L.EV_USABLE) != 0:
             if spans_held:
-                ws[P_SKIPPED] += 1.0
-            elif (event & EV_HAVE_YDD) != 0:
-                alpha = ws[P_ALPHA]
+                ws[L.P_SKIPPED] += 1.0
+            elif (event & L.EV_HAVE_YDD) != 0:
+                alpha = ws[L.P_ALPHA]
                 finite = True
                 label = np.empty(r)
                 cov = np.empty(m)
@@ -308,7 +284,7 @@ def update_kernel(m: int, d: int, r: int):
                         finite = False
                 ok = 0
                 if finite:
-                    filt = alpha < 1.0 and ws[P_HAVE_FILTER] != 0.0
+                    filt = alpha < 1.0 and ws[L.P_HAVE_FILTER] != 0.0
                     for i in range(r):
                         if filt:
                             ws[o_label + i] += alpha * (label[i] - ws[o_label + i])
@@ -319,13 +295,13 @@ def update_kernel(m: int, d: int, r: int):
                             ws[o_cov + j] += alpha * (cov[j] - ws[o_cov + j])
                         else:
                             ws[o_cov + j] = cov[j]
-                    ws[P_HAVE_FILTER] = 1.0
+                    ws[L.P_HAVE_FILTER] = 1.0
                     ok = window_step(ws[o_cov:o_cov + m], ws[o_label:o_label + r], f, s, m, r)
                 if ok > 0:
-                    ws[P_LEARNED] += 1.0
-                    ws[P_LEARNED_NOW] = 1.0
+                    ws[L.P_LEARNED] += 1.0
+                    ws[L.P_LEARNED_NOW] = 1.0
                 else:
-                    ws[P_REFUSED] += 1.0
+                    ws[L.P_REFUSED] += 1.0
         # corrected model; the forming sample keeps a_bar, b_bar
         ow, ob = s[O_W], s[O_B]
         for i in range(d):
@@ -338,15 +314,15 @@ def update_kernel(m: int, d: int, r: int):
             ws[o_b + i] += f[ob + i]
             for j in range(m):
                 ws[o_a + i * m + j] += f[ow + i * m + j] * ws[o_scale + j]
-        ws[P_FALLBACK_NOW] = 0.0
-        kind = int(ws[P_CHECK])
-        if kind != CHECK_NONE:
+        ws[L.P_FALLBACK_NOW] = 0.0
+        kind = int(ws[L.P_CHECK])
+        if kind != L.CHECK_NONE:
             a_out = ws[o_a:o_a + dm].reshape((d, m))
             a_keep = ws[ofa:ofa + dm].reshape((d, m))
-            if not gain_passes(kind, a_keep, a_out, ws[P_RATIO]):
+            if not gain_passes(kind, a_keep, a_out, ws[L.P_RATIO]):
                 fall_back(a_out, a_keep, ws[o_u:o_u + m], r, ws[o_b:o_b + d])
-                ws[P_FALLBACK_NOW] = 1.0
-                ws[P_FALLBACKS] += 1.0
+                ws[L.P_FALLBACK_NOW] = 1.0
+                ws[L.P_FALLBACKS] += 1.0
         return 0
 
     return numba.njit(**_OPTS)(update)
