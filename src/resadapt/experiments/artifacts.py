@@ -196,7 +196,7 @@ class staged_dir:
     removed by the next writer). On an exception ``tmp`` is removed and ``out`` is untouched."""
 
     def __init__(self, out_dir: Path):
-        self.out_dir = Path(out_dir)
+        self.out_dir = Path(os.path.abspath(out_dir))  # "." has no name to stage beside
         self.tmp: Path | None = None
 
     def __enter__(self) -> Path:
