@@ -475,3 +475,13 @@ def test_walking_run_is_not_stalled(tmp_path, capsys):
                  "--out", str(tmp_path / "r")]) == 0
     summary = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert summary["stalled"] is False and summary["stalled_at_s"] is None
+
+
+def test_sweep_folder_with_only_its_lock_is_resumed(tmp_path, capsys):
+    spec = tmp_path / "ok.toml"
+    spec.write_text(SPEC_OK)
+    out = tmp_path / "sweep"
+    out.mkdir()
+    (out / ".lock").write_text("pid 1\n")  # a driver killed before it wrote sweep.json
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    assert (out / "results.csv").exists()

@@ -144,7 +144,8 @@ def check_out_dir(path: Path, reuse: tuple[str, ...] = OUR_FILES) -> Path:
     if not anchor.is_dir():
         raise RunFolderError(f"{label} lies under {str(anchor)!r}, which is a file")
     if path.is_dir():
-        entries = [p.name for p in path.iterdir()]
+        # hidden entries are ours too (a sweep's .lock, a killed run's staging folder)
+        entries = [p.name for p in path.iterdir() if not p.name.startswith(".")]
         if entries and not any(name in entries for name in reuse):
             raise RunFolderError(f"{label} is a folder with other files in it (none of "
                                  f"{', '.join(reuse)}); give an empty or new folder")
