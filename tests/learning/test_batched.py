@@ -45,6 +45,30 @@ def test_equals_separate_learners(regularize_bias, nan_rate):
         assert batched.n_rejected.sum() > 0
 
 
+def test_lockstep_robots_then_one_out_of_step():
+    """Every robot at the same ring slot (the kernel's whole-row path) through periodic and
+    churn rebuilds, then one robot refuses a sample and runs one slot behind its chunk."""
+    rng = np.random.default_rng(5)
+    n, m, d, k, steps = 40, 6, 6, 10, 90
+    u, y = robots_stream(rng, steps, n, m, d)
+    u[25, 3] += 1e5  # a transient: its removal triggers a churn rebuild
+    u[50, 7, 0] = np.inf  # robot 7 refuses one sample
+    batched = BatchedSlidingWindowRidge(n, m, d, window=k, ridge=0.01, rebuild_every=20)
+    singles = [SlidingWindowRidge(m, d, window=k, ridge=0.01, rebuild_every=20)
+               for _ in range(n)]
+    for t in range(steps):
+        batched.learn(u[t], y[t])
+        for r, s in enumerate(singles):
+            s.learn_one(u[t, r], y[t, r])
+        if t == 36:  # the transient left robot 3's window: an early rebuild
+            assert batched.n_rebuilds[3] == batched.n_rebuilds[0] + 1
+        if t in (29, 49, 51, steps - 1):
+            np.testing.assert_array_equal(batched.weight, np.stack([s.weight for s in singles]))
+            np.testing.assert_array_equal(batched.bias, np.stack([s.bias for s in singles]))
+    np.testing.assert_array_equal(batched.n_rebuilds, [s.n_rebuilds for s in singles])
+    assert batched.n_rejected[7] == 1
+
+
 def test_numpy_backend_equals_numba_backend():
     rng = np.random.default_rng(1)
     n, m, d, k = 5, 2, 2, 8

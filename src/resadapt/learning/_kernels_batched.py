@@ -148,6 +148,17 @@ def _intake(e: _Emitter, m: int, d: int) -> None:
     e(f"{at('HEAD')} = h1 if ok else h")
 
 
+def _exchange(e: _Emitter, m: int, d: int) -> None:
+    """Ring slot shared by the chunk: its sample to row OLD, the accepted sample into it."""
+    at = e.at
+    e.loop()
+    e(f"ok = {at('OK')} != 0.0")
+    for q in range(m + d):
+        e(f"v = slot[{q * e.chunk} + lane]")
+        e(f"{at('OLD', q)} = v")
+        e(f"slot[{q * e.chunk} + lane] = {at('NEW', q)} if ok else v")
+
+
 def _means(e: _Emitter, m: int, d: int) -> None:
     """Window means and churn: remove the old sample (full windows), add the new (accepted).
 
@@ -289,11 +300,13 @@ def _substitute(e: _Emitter, m: int, d: int, bias_ridge: bool) -> None:
 
 
 def lane_source(m: int, d: int, bias_ridge: bool, chunk: int) -> str:
-    """Source of the generated functions ``lanes_intake``, ``lanes_slide``, ``lanes_solve``."""
+    """Source of the generated functions ``lanes_intake``, ``lanes_exchange``, ``lanes_slide``
+    and ``lanes_solve``."""
     rows = scratch_rows(m, d)
     out = []
     for name, args, parts in [
             ("lanes_intake", "T, u, y, k, min_samples, every", [lambda e: _intake(e, m, d)]),
+            ("lanes_exchange", "T, slot", [lambda e: _exchange(e, m, d)]),
             ("lanes_slide", "T, ratio", [lambda e: _means(e, m, d),
                                          lambda e: _scatters(e, m, d)]),
             ("lanes_solve", "T, ridge, lb, rtol", [lambda e: _factor(e, m, bias_ridge),
@@ -317,8 +330,9 @@ def _copy(dst, src):
 
 
 @njit(**_OPTS)
-def _exchange(T, ring, nr):
-    """The sample leaving each window to row OLD; the accepted sample into the ring."""
+def _exchange(T, ring, stride, nr):
+    """The sample leaving each window to row OLD; the accepted sample into the ring (slot t
+    of this chunk at ``ring[t * stride:]``)."""
     ok = T[R_OK * CH:(R_OK + 1) * CH]
     hold = T[R_HOLD * CH:(R_HOLD + 1) * CH]
     h0 = hold[0]
@@ -328,26 +342,19 @@ def _exchange(T, ring, nr):
             lockstep = False
     if lockstep:  # every robot of the chunk at the same ring slot: whole rows
         h = int(h0)
-        for q in range(M + D):
-            slot = ring[(h * (M + D) + q) * CH:(h * (M + D) + q + 1) * CH]
-            old = T[(R_OLD + q) * CH:(R_OLD + q + 1) * CH]
-            new = T[(R_NEW + q) * CH:(R_NEW + q + 1) * CH]
-            for r in range(CH):
-                v = slot[r]
-                old[r] = v
-                slot[r] = new[r] if ok[r] != 0.0 else v
+        lanes_exchange(T, ring[h * stride:h * stride + (M + D) * CH])
         return
     for r in range(nr):
         h = int(hold[r])
         for q in range(M + D):
-            at = (h * (M + D) + q) * CH + r
+            at = h * stride + q * CH + r
             T[(R_OLD + q) * CH + r] = ring[at]
             if ok[r] != 0.0:
                 ring[at] = T[(R_NEW + q) * CH + r]
 
 
 @njit(**_OPTS)
-def _rebuild_lanes(T, ring, tmp, nr, k, ridge, lb, rtol):
+def _rebuild_lanes(T, ring, stride, tmp, nr, k, ridge, lb, rtol):
     """Robots due for an exact rebuild: the single learner's ``_rebuild`` (and ``_solve``) on
     a copy of that robot's window and statistics in the single learner's layout."""
     o = 0
@@ -382,9 +389,9 @@ def _rebuild_lanes(T, ring, tmp, nr, k, ridge, lb, rtol):
         n = int(T[R_NS * CH + r])
         for t in range(k):
             for i in range(M):
-                U[t * M + i] = ring[(t * (M + D) + i) * CH + r]
+                U[t * M + i] = ring[t * stride + i * CH + r]
             for j in range(D):
-                L[t * D + j] = ring[(t * (M + D) + M + j) * CH + r]
+                L[t * D + j] = ring[t * stride + (M + j) * CH + r]
         _rebuild(U, L, mu, nu, C, X, sc, dx, dy, n, M, D)
         for i in range(M):
             T[(R_MU + i) * CH + r] = mu[i]
@@ -436,8 +443,10 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
     if not any_active:
         return
     block = buf[ints[I_STATE] + c * S_LEN:ints[I_STATE] + (c + 1) * S_LEN]
-    ring_len = k * (M + D) * CH
-    ring = buf[ints[I_RING] + c * ring_len:ints[I_RING] + (c + 1) * ring_len]
+    # ring buffers slot-major: slot t of every chunk, then slot t + 1 (a step reads and writes
+    # one contiguous stretch)
+    stride = ((n_robots + CH - 1) // CH) * (M + D) * CH
+    ring = buf[ints[I_RING] + c * (M + D) * CH:ints[I_RING] + k * stride]
     T = work[:T_LEN]
     _copy(T, block)
     for r in range(CH):
@@ -462,14 +471,15 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
         any_solve = any_solve or s
         every_solve = every_solve and s
     if any_ok:
-        _exchange(T, ring, nr)
+        _exchange(T, ring, stride, nr)
         lanes_slide(T, ratio)
         if any_solve:
             lanes_solve(T, ridge, lb, rtol)
         for r in range(nr):
             any_need = any_need or T[R_NEED * CH + r] != 0.0
         if any_need:
-            _rebuild_lanes(T, ring, work[T_LEN + CH * (M + D):], nr, k, ridge, lb, rtol)
+            _rebuild_lanes(T, ring, stride, work[T_LEN + CH * (M + D):], nr, k, ridge, lb,
+                           rtol)
         if any_solve:
             _publish(T, buf[ints[I_PUBLISHED]:], n_robots, r0, nr, every_solve)
     _copy(block, T[:S_LEN])

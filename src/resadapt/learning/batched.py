@@ -115,7 +115,7 @@ class BatchedSlidingWindowRidge:
         # robot r is lane r % ch of chunk r // ch; a row holds one scalar of every lane
         self._rows = rows
         self._state = part(kb.I_STATE, chunks * rows["LEN"] * ch).reshape(chunks, rows["LEN"], ch)
-        self._ring = part(kb.I_RING, chunks * k * (m + d) * ch).reshape(chunks, k, m + d, ch)
+        self._ring = part(kb.I_RING, k * chunks * (m + d) * ch).reshape(k, chunks, m + d, ch)
         published = part(kb.I_PUBLISHED, (d * m + d) * n)
         self._weight = published[:d * m * n].reshape(d, m, n)
         self._bias = published[d * m * n:].reshape(d, n)
@@ -157,7 +157,8 @@ class BatchedSlidingWindowRidge:
             u = np.ascontiguousarray(u)
         if not label.flags.c_contiguous:
             label = np.ascontiguousarray(label)
-        self._ints[self._i_threads] = self._threads()
+        if self.parallel:
+            self._ints[self._i_threads] = self._threads()
         self._kernel(u.reshape(-1), label.reshape(-1), active, self._accepted, self._buf,
                      self._ints, self._reals)
         return self._accepted.copy()
@@ -226,7 +227,7 @@ class BatchedSlidingWindowRidge:
         picked = np.arange(self._n) if robots is None else np.arange(self._n)[robots]
         chunk, lane = np.divmod(picked, self._chunk)
         self._state[chunk, :, lane] = 0.0
-        self._ring[chunk, :, :, lane] = 0.0
+        self._ring[:, chunk, :, lane] = 0.0
         self._weight[..., picked] = 0.0
         self._bias[..., picked] = 0.0
 
