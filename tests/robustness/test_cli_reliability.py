@@ -97,6 +97,9 @@ BAD_RUNS = [
     (["--set", "torque_limit=-5"], "torque_limit"),
     (["--set", "sensor_noise=-1"], "sensor_noise"),
     (["--set", "kp=inf"], "kp"),
+    (["--set", "learner.forgetting=0.9"], "setting of learner.method=rls"),
+    (["--set", "learner.method=rls", "--set", "learner.window=10"],
+     "setting of learner.method=window"),
 ]
 BAD_QUADRUPED = [
     ("friction=0", "friction"),

@@ -90,7 +90,24 @@ def resolve(request: RunRequest):
             0 <= seed <= MAX_SEED):
         raise ConfigError(f"bad seed {seed!r}; expected an integer in [0, 2^63 - 1]")
     _check_learner(config)
+    _check_unused_learner_keys(merged, config)
     return spec, scenario, config, float(duration)
+
+
+# Learner keys that only one method reads: set for the other, they would be silently ignored.
+METHOD_KEYS = {"learner.forgetting": "rls", "learner.window": "window"}
+
+
+def _check_unused_learner_keys(overrides, config: Any) -> None:
+    method = getattr(getattr(config, "learner", None), "method", None)
+    if method is None:
+        return
+    for key in overrides:
+        wanted = METHOD_KEYS.get(key)
+        if wanted is not None and wanted != method:
+            raise ConfigError(f"{key} is a setting of learner.method={wanted}, but this run "
+                              f"learns with learner.method={method}; set learner.method="
+                              f"{wanted} or drop {key}")
 
 
 def _check_learner(config: Any) -> None:
