@@ -471,6 +471,8 @@ def test_stalled_biped_run_is_reported_as_stalled_and_keeps_fell(tmp_path, capsy
     assert summary["fell"] is False and summary["fall_reason"] is None
     assert "STALLED at" in out[0] and "walked" not in out[0]
     assert verdict(summary, "walked").startswith("stalled at")
+    assert main(["report", str(tmp_path / "r")]) == 0
+    assert "stalled at" in (tmp_path / "r" / "report.md").read_text()
 
 
 def test_walking_run_is_not_stalled(tmp_path, capsys):

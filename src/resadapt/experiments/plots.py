@@ -87,6 +87,8 @@ def panels_for(robot: str | None, series: Mapping[str, np.ndarray]) -> list[Pane
 def _status(summary: Mapping) -> str:
     if summary.get("fell"):
         return f"fell at {float(summary.get('survived_s', math.nan)):.2f} s"
+    if summary.get("stalled"):
+        return f"stalled at {float(summary['stalled_at_s']):.2f} s"
     return "ok"
 
 

@@ -110,6 +110,9 @@ def load_run(run_dir: Path) -> tuple[dict, dict[str, np.ndarray], dict]:
 def _verdict(summary: Mapping) -> str:
     if summary.get("fell"):
         return f"fell at {float(summary['survived_s']):.2f} s ({summary.get('fall_reason')})"
+    if summary.get("stalled"):
+        return (f"stalled at {float(summary['stalled_at_s']):.2f} s, upright "
+                f"{float(summary['survived_s']):.2f} s")
     return f"completed {float(summary['survived_s']):.2f} s"
 
 
