@@ -490,3 +490,12 @@ def test_sweep_folder_with_only_its_lock_is_resumed(tmp_path, capsys):
     (out / ".lock").write_text("pid 1\n")  # a driver killed before it wrote sweep.json
     assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     assert (out / "results.csv").exists()
+
+
+def test_report_refuses_a_folder_whose_files_are_of_two_runs(tmp_path, capsys):
+    out = tmp_path / "X"
+    assert main(["run", "arm", "--duration", "0.05", "--no-plots", "--quiet",
+                 "--out", str(out)]) == 0
+    config = json.loads((out / "config.json").read_text())
+    (out / "config.json").write_text(json.dumps({**config, "seed": 5, "duration_s": 40.0}))
+    _refused(["report", out], capsys, "torn run folder")

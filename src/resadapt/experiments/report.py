@@ -96,6 +96,12 @@ def load_run(run_dir: Path) -> tuple[dict, dict[str, np.ndarray], dict]:
     if missing:
         raise RunFolderError(f"corrupt {run_dir / 'summary.json'}: missing {', '.join(missing)}")
     config = read_json(run_dir / "config.json")
+    # files of two different runs (a folder written over by an older resadapt and killed)
+    torn = [k for k in ("robot", "controller", "seed", "duration_s")
+            if isinstance(config, dict) and k in config and config[k] != summary.get(k)]
+    if torn:
+        raise RunFolderError(f"torn run folder {run_dir}: config.json and summary.json "
+                             f"disagree on {', '.join(torn)}")
     series = read_series(run_dir / "series.npz")
     if "t" not in series:
         raise RunFolderError(f"corrupt {run_dir / 'series.npz'}: no time channel 't'")
