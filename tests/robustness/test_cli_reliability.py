@@ -499,3 +499,15 @@ def test_report_refuses_a_folder_whose_files_are_of_two_runs(tmp_path, capsys):
     config = json.loads((out / "config.json").read_text())
     (out / "config.json").write_text(json.dumps({**config, "seed": 5, "duration_s": 40.0}))
     _refused(["report", out], capsys, "torn run folder")
+
+
+def test_interrupted_demo_leaves_no_folder(tmp_path, monkeypatch):
+    from resadapt.experiments import report
+
+    def boom(*_a, **_k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "report_run", boom)
+    assert main(["demo", "--robot", "arm", "--duration", "0.05", "--no-video",
+                 "--out", str(tmp_path / "demo")]) == 130
+    assert list(tmp_path.iterdir()) == []

@@ -126,64 +126,67 @@ def run_demo(out_dir: Path, robot: str = DEMO_ROBOT, scenario: str | None = DEMO
     resolved = {c: resolve(r) for c, r in requests.items()}  # validate before any work
     scenario_obj = resolved[DEMO_CONTROLLERS[0]][1]
     duration = resolved[DEMO_CONTROLLERS[0]][3]
-    from resadapt.experiments.artifacts import check_out_dir
+    from resadapt.experiments.artifacts import check_out_dir, staged_dir
 
-    out_dir = check_out_dir(out_dir, reuse=("report.md", *DEMO_CONTROLLERS))
-    out_dir.mkdir(parents=True, exist_ok=True)
+    final = check_out_dir(out_dir, reuse=("report.md", *DEMO_CONTROLLERS))
+    # Written into a staging folder that becomes final in one rename: the demo folder is
+    # complete or absent, never the half of an interrupted demo.
+    with staged_dir(final) as out_dir:
+        outcomes = {}
+        for controller, request in requests.items():
+            log(f"demo: {robot} {controller} {scenario_obj.name}, {duration:g} s ...")
+            try:
+                outcome = execute(request)
+            except ImportError as exc:  # a robot whose pieces are not all there yet
+                raise DemoUnavailableError(f"the demo's {robot} {controller} controller "
+                                           f"cannot be built: {exc}") from None
+            run_dir = out_dir / controller
+            save_run(outcome, request, run_dir)
+            outcomes[controller] = outcome
 
-    outcomes = {}
-    for controller, request in requests.items():
-        log(f"demo: {robot} {controller} {scenario_obj.name}, {duration:g} s ...")
-        try:
-            outcome = execute(request)
-        except ImportError as exc:  # a robot whose pieces are not all there yet
-            raise DemoUnavailableError(
-                f"the demo's {robot} {controller} controller cannot be built: {exc}") from None
-        run_dir = out_dir / controller
-        save_run(outcome, request, run_dir)
-        outcomes[controller] = outcome
+        messages: list[str] = []
+        if video:
+            from resadapt.experiments.video import render_run_videos
 
-    messages: list[str] = []
-    if video:
-        from resadapt.experiments.video import render_run_videos
+            order = sorted(DEMO_CONTROLLERS, key=lambda c: c != "residual")  # residual first
+            log(f"demo: rendering {len(order)} videos ...")
+            messages = [m.replace(str(out_dir), str(final)) for m in
+                        render_run_videos([(requests[c], out_dir / c) for c in order])]
+            for m in messages:
+                log(f"demo: {m}")
+        for controller in DEMO_CONTROLLERS:
+            report_run(out_dir / controller)  # its plots and report.md (and links the video)
 
-        order = sorted(DEMO_CONTROLLERS, key=lambda c: c != "residual")  # residual first
-        log(f"demo: rendering {len(order)} videos ...")
-        messages = render_run_videos([(requests[c], out_dir / c) for c in order])
-        for m in messages:
-            log(f"demo: {m}")
-    for controller in DEMO_CONTROLLERS:
-        report_run(out_dir / controller)  # its plots and report.md (and links the video)
+        comparison = plot_comparison(
+            out_dir, [(c, o.series, o.summary) for c, o in outcomes.items()])
+        paper = None
+        if spec.paper_figure is not None:
+            paper = Path(spec.paper_figure({c: o.series for c, o in outcomes.items()},
+                                           out_dir / "paper_figure.png"))
+        summaries = {c: o.summary for c, o in outcomes.items()}
+        header, rows = summary_table(summaries)
+        md = [f"# Demo: {spec.name}, scenario `{scenario_obj.name}`, {duration:g} s\n",
+              f"{scenario_obj.description}. Same plant, same seed; the nominal controller uses "
+              "its model as is, the residual controller learns the model error online "
+              "(sliding-window ridge, Sun et al. 2021).\n",
+              _md_table(header, rows)]
+        if comparison is not None:
+            md.append(f"![comparison]({comparison.name}) ([PDF]({comparison.stem}.pdf))\n")
+        if paper is not None:
+            md.append(f"The paper's view of the same runs:\n\n![paper figure]({paper.name})\n")
+        videos = [c for c in DEMO_CONTROLLERS if (out_dir / c / "video.mp4").exists()]
+        if videos:
+            md.append("Videos: " + ", ".join(f"[{c}]({c}/video.mp4)" for c in videos) + "\n")
+        elif video:
+            md.append("Videos: " + "; ".join(messages) + "\n")
+        md.append("Run folders: "
+                  + ", ".join(f"[{c}/]({c}/report.md)" for c in DEMO_CONTROLLERS) + "\n")
+        report = out_dir / "report.md"
+        from resadapt.experiments.artifacts import atomic_write_bytes
 
-    comparison = plot_comparison(
-        out_dir, [(c, o.series, o.summary) for c, o in outcomes.items()])
-    paper = None
-    if spec.paper_figure is not None:
-        paper = Path(spec.paper_figure({c: o.series for c, o in outcomes.items()},
-                                       out_dir / "paper_figure.png"))
-    summaries = {c: o.summary for c, o in outcomes.items()}
-    header, rows = summary_table(summaries)
-    md = [f"# Demo: {spec.name}, scenario `{scenario_obj.name}`, {duration:g} s\n",
-          f"{scenario_obj.description}. Same plant, same seed; the nominal controller uses its "
-          "model as is, the residual controller learns the model error online "
-          "(sliding-window ridge, Sun et al. 2021).\n",
-          _md_table(header, rows)]
-    if comparison is not None:
-        md.append(f"![comparison]({comparison.name}) ([PDF]({comparison.stem}.pdf))\n")
-    if paper is not None:
-        md.append(f"The paper's view of the same runs:\n\n![paper figure]({paper.name})\n")
-    videos = [c for c in DEMO_CONTROLLERS if (out_dir / c / "video.mp4").exists()]
-    if videos:
-        md.append("Videos: " + ", ".join(f"[{c}]({c}/video.mp4)" for c in videos) + "\n")
-    elif video:
-        md.append("Videos: " + "; ".join(messages) + "\n")
-    md.append("Run folders: " + ", ".join(f"[{c}/]({c}/report.md)" for c in DEMO_CONTROLLERS)
-              + "\n")
-    report = out_dir / "report.md"
-    from resadapt.experiments.artifacts import atomic_write_bytes
-
-    atomic_write_bytes(report, "\n".join(md).encode())
-    return DemoResult(out_dir, spec.name, scenario_obj.name, summaries, report, messages,
+        atomic_write_bytes(report, "\n".join(md).encode())
+    report = final / report.name
+    return DemoResult(final, spec.name, scenario_obj.name, summaries, report, messages,
                       time.monotonic() - start, duration)
 
 
