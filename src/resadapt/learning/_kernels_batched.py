@@ -113,10 +113,16 @@ class _Emitter:
     def loop(self) -> None:
         self.lines.append(f"    for lane in range({self.chunk}):")
 
+    def outside(self, line: str) -> None:
+        """A line of the function itself, before or after its lane loops."""
+        self.lines.append("    " + line)
+
 
 def _intake(e: _Emitter, m: int, d: int) -> None:
     """Sample sanity, counters and this step's flags (``_kernels.window_step``'s head)."""
     at = e.at
+    e.outside("n_ok = 0")  # integer counts: reductions LLVM vectorizes
+    e.outside("n_solve = 0")
     e.loop()
     e(f"act = {at('ACT')} != 0.0")
     e("ok = act")
@@ -141,11 +147,15 @@ def _intake(e: _Emitter, m: int, d: int) -> None:
     e(f"{at('OK')} = 1.0 if ok else 0.0")
     e(f"{at('FULL')} = 1.0 if ok & (n == k) else 0.0")
     e(f"{at('DUE')} = 1.0 if ok & (since >= every) else 0.0")
-    e(f"{at('SOLVE')} = 1.0 if ok & (ns >= min_samples) else 0.0")
+    e("solve = ok & (ns >= min_samples)")
+    e(f"{at('SOLVE')} = 1.0 if solve else 0.0")
+    e("n_ok += 1 if ok else 0")
+    e("n_solve += 1 if solve else 0")
     e(f"h = {at('HEAD')}")
     e(f"{at('HOLD')} = h")
     e("h1 = h + 1.0 if h + 1.0 < k else 0.0")
     e(f"{at('HEAD')} = h1 if ok else h")
+    e.outside("return n_ok, n_solve")
 
 
 def _exchange(e: _Emitter, m: int, d: int) -> None:
@@ -216,6 +226,7 @@ def _scatters(e: _Emitter, m: int, d: int) -> None:
     x - y, x + y give -0.0 only from a -0.0).
     """
     at = e.at
+    e.outside("n_need = 0")
     e.loop()
     e("tr = 0.0")
     for i in range(m):
@@ -230,6 +241,8 @@ def _scatters(e: _Emitter, m: int, d: int) -> None:
     e(f"need = ({at('OK')} != 0.0) & (({at('DUE')} != 0.0) | ({at('CHU')} > ratio * tr)"
       f" | ({at('CHL')} > ratio * {at('SLL')}))")
     e(f"{at('NEED')} = 1.0 if need else 0.0")
+    e("n_need += 1 if need else 0")
+    e.outside("return n_need")
 
 
 def _factor(e: _Emitter, m: int, bias_ridge: bool) -> None:
@@ -437,20 +450,20 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
     n_robots = active.shape[0]
     r0 = c * CH
     nr = min(CH, n_robots - r0)
-    any_active = False
-    for r in range(nr):
-        any_active = any_active or active[r0 + r]
-    if not any_active:
+    T = work[:T_LEN]
+    n_active = 0
+    for r in range(CH):
+        a = r < nr and active[r0 + r]
+        T[R_ACT * CH + r] = 1.0 if a else 0.0
+        n_active += 1 if a else 0
+    if n_active == 0:
         return
     block = buf[ints[I_STATE] + c * S_LEN:ints[I_STATE] + (c + 1) * S_LEN]
     # ring buffers slot-major: slot t of every chunk, then slot t + 1 (a step reads and writes
     # one contiguous stretch)
     stride = ((n_robots + CH - 1) // CH) * (M + D) * CH
     ring = buf[ints[I_RING] + c * (M + D) * CH:ints[I_RING] + k * stride]
-    T = work[:T_LEN]
     _copy(T, block)
-    for r in range(CH):
-        T[R_ACT * CH + r] = 1.0 if r < nr and active[r0 + r] else 0.0
     if nr == CH:
         uc = u[r0 * M:(r0 + CH) * M]
         yc = y[r0 * D:(r0 + CH) * D]
@@ -461,27 +474,19 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
             uc[q] = u[r0 * M + q] if q < nr * M else 0.0
         for q in range(CH * D):
             yc[q] = y[r0 * D + q] if q < nr * D else 0.0
-    lanes_intake(T, uc, yc, float(k), float(min_samples), float(every))
-    any_ok, any_need, any_solve, every_solve = False, False, False, True
+    n_ok, n_solve = lanes_intake(T, uc, yc, float(k), float(min_samples), float(every))
     for r in range(nr):
-        ok = T[R_OK * CH + r] != 0.0
-        accepted[r0 + r] = ok
-        any_ok = any_ok or ok
-        s = T[R_SOLVE * CH + r] != 0.0
-        any_solve = any_solve or s
-        every_solve = every_solve and s
-    if any_ok:
+        accepted[r0 + r] = T[R_OK * CH + r] != 0.0
+    if n_ok > 0:
         _exchange(T, ring, stride, nr)
-        lanes_slide(T, ratio)
-        if any_solve:
+        n_need = lanes_slide(T, ratio)
+        if n_solve > 0:
             lanes_solve(T, ridge, lb, rtol)
-        for r in range(nr):
-            any_need = any_need or T[R_NEED * CH + r] != 0.0
-        if any_need:
+        if n_need > 0:
             _rebuild_lanes(T, ring, stride, work[T_LEN + CH * (M + D):], nr, k, ridge, lb,
                            rtol)
-        if any_solve:
-            _publish(T, buf[ints[I_PUBLISHED]:], n_robots, r0, nr, every_solve)
+        if n_solve > 0:
+            _publish(T, buf[ints[I_PUBLISHED]:], n_robots, r0, nr, n_solve == nr)
     _copy(block, T[:S_LEN])
 
 
