@@ -285,8 +285,8 @@ def _substitute(e: _Emitter, m: int, d: int, bias_ridge: bool) -> None:
     """Forward and back substitution for the d right-hand sides, then the bias."""
     at = e.at
     e.loop()
-    e(f"n = {at('NS')}")
     if bias_ridge:
+        e(f"n = {at('NS')}")
         e("cb = n * lb / (n + lb)")
     for i in range(m):
         for c in range(d):
@@ -307,9 +307,11 @@ def _substitute(e: _Emitter, m: int, d: int, bias_ridge: bool) -> None:
             e(f"z{i}_{c} = acc * {at('DINV', i)}")
             e(f"{at('WT', c * m + i)} = z{i}_{c}")
             e(f"b{c} = b{c} - z{i}_{c} * {at('MU', i)}")
-    e("shrink = n / (n + lb)")
+    if bias_ridge:
+        e("shrink = n / (n + lb)")
     for c in range(d):
-        e(f"{at('BT', c)} = b{c} * shrink")
+        # without bias regularization the shrink n / (n + 0) is exactly 1 (n >= 1 here)
+        e(f"{at('BT', c)} = b{c} * shrink" if bias_ridge else f"{at('BT', c)} = b{c}")
 
 
 def lane_source(m: int, d: int, bias_ridge: bool, chunk: int) -> str:
@@ -492,7 +494,8 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
 
 @njit(**_OPTS)
 def step_serial(u, y, active, accepted, buf, ints, reals):
-    """One step of every robot, chunk after chunk in this thread."""
+    """One step of every robot (u (N, m), y (N, d)), chunk after chunk in this thread."""
+    u, y = u.reshape(u.size), y.reshape(y.size)
     work = buf[ints[I_WORK]:ints[I_WORK] + ints[I_WORK_LEN]]
     for c in range((active.shape[0] + CH - 1) // CH):
         _chunk(c, u, y, active, accepted, buf, ints, reals, work)
@@ -502,6 +505,7 @@ def step_serial(u, y, active, accepted, buf, ints, reals):
 def step_parallel(u, y, active, accepted, buf, ints, reals):
     """One step of every robot, contiguous shares of the chunks in ``ints[I_THREADS]`` of
     numba's threads (passed in: ``get_num_threads`` inside would keep numba from caching)."""
+    u, y = u.reshape(u.size), y.reshape(y.size)
     n_chunks = (active.shape[0] + CH - 1) // CH
     workers = max(1, min(ints[I_THREADS], ints[I_WORKERS], n_chunks))
     for w in prange(workers):

@@ -159,8 +159,7 @@ class BatchedSlidingWindowRidge:
             label = np.ascontiguousarray(label)
         if self.parallel:
             self._ints[self._i_threads] = self._threads()
-        self._kernel(u.reshape(-1), label.reshape(-1), active, self._accepted, self._buf,
-                     self._ints, self._reals)
+        self._kernel(u, label, active, self._accepted, self._buf, self._ints, self._reals)
         return self._accepted.copy()
 
     def predict(self, u) -> np.ndarray:
