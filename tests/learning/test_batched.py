@@ -113,6 +113,16 @@ def test_predict_and_partial_reset():
     assert not learner.n_samples.any() and not learner.weight.any()
 
 
+def test_masked_out_robots_accept_nothing():
+    """A step where no robot is active returns all False, not the previous step's mask."""
+    rng = np.random.default_rng(6)
+    u, y = robots_stream(rng, 2, 20, 2, 2)
+    learner = BatchedSlidingWindowRidge(20, 2, 2, window=4)
+    assert learner.learn(u[0], y[0]).all()
+    assert not learner.learn(u[1], y[1], mask=np.zeros(20, bool)).any()
+    np.testing.assert_array_equal(learner.n_samples, 1)
+
+
 def test_shapes_are_checked():
     learner = BatchedSlidingWindowRidge(3, 2, 2, window=4)
     with pytest.raises(ShapeError):

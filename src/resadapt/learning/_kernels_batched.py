@@ -459,6 +459,8 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
         T[R_ACT * CH + r] = 1.0 if a else 0.0
         n_active += 1 if a else 0
     if n_active == 0:
+        for r in range(nr):
+            accepted[r0 + r] = False
         return
     block = buf[ints[I_STATE] + c * S_LEN:ints[I_STATE] + (c + 1) * S_LEN]
     # ring buffers slot-major: slot t of every chunk, then slot t + 1 (a step reads and writes
