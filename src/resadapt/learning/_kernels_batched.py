@@ -245,6 +245,32 @@ def _scatters(e: _Emitter, m: int, d: int) -> None:
     e.outside("return n_need")
 
 
+def _rebuild_sums(e: _Emitter, m: int, d: int) -> None:
+    """First pass of ``_kernels._rebuild`` over one ring slot (in row OLD): the sums."""
+    at = e.at
+    e.loop()
+    for i in range(m):
+        e(f"{at('MU', i)} += {at('OLD', i)}")
+    for j in range(d):
+        e(f"{at('NU', j)} += {at('OLD', m + j)}")
+
+
+def _rebuild_scatters(e: _Emitter, m: int, d: int) -> None:
+    """Second pass of ``_kernels._rebuild`` over one ring slot: the centered scatters."""
+    at = e.at
+    e.loop()
+    for i in range(m):
+        e(f"dx{i} = {at('OLD', i)} - {at('MU', i)}")
+    for j in range(d):
+        e(f"dy{j} = {at('OLD', m + j)} - {at('NU', j)}")
+        e(f"{at('SLL')} += dy{j} * dy{j}")
+    for i in range(m):
+        for j in range(i + 1):
+            e(f"{at('C', tri(i, j))} += dx{i} * dx{j}")
+        for j in range(d):
+            e(f"{at('X', i * d + j)} += dx{i} * dy{j}")
+
+
 def _factor(e: _Emitter, m: int, bias_ridge: bool) -> None:
     """Cholesky factor of C + ridge I + c mu mu', as ``_kernels._solve``."""
     at = e.at
@@ -326,6 +352,8 @@ def lane_source(m: int, d: int, bias_ridge: bool, chunk: int) -> str:
                                          lambda e: _scatters(e, m, d)]),
             ("lanes_solve", "T, ridge, lb, rtol", [lambda e: _factor(e, m, bias_ridge),
                                                    lambda e: _substitute(e, m, d, bias_ridge)]),
+            ("lanes_rebuild_sums", "T", [lambda e: _rebuild_sums(e, m, d)]),
+            ("lanes_rebuild_scatters", "T", [lambda e: _rebuild_scatters(e, m, d)]),
     ]:
         e = _Emitter(rows, chunk)
         for part in parts:
@@ -366,6 +394,33 @@ def _exchange(T, ring, stride, nr):
             T[(R_OLD + q) * CH + r] = ring[at]
             if ok[r] != 0.0:
                 ring[at] = T[(R_NEW + q) * CH + r]
+
+
+@njit(**_OPTS)
+def _rebuild_chunk(T, ring, stride, n):
+    """``_kernels._rebuild`` for every lane at once (all due, all holding n samples)."""
+    old = T[R_OLD * CH:(R_OLD + M + D) * CH]
+    means = T[R_MU * CH:(R_NU + D) * CH]
+    for q in range(means.shape[0]):
+        means[q] = 0.0
+    for t in range(n):
+        _copy(old, ring[t * stride:t * stride + (M + D) * CH])
+        lanes_rebuild_sums(T)
+    for q in range(means.shape[0]):
+        means[q] /= n
+    scatters = T[R_C * CH:(R_X + M * D) * CH]
+    for q in range(scatters.shape[0]):
+        scatters[q] = 0.0
+    for r in range(CH):
+        T[R_SLL * CH + r] = 0.0
+    for t in range(n):
+        _copy(old, ring[t * stride:t * stride + (M + D) * CH])
+        lanes_rebuild_scatters(T)
+    for r in range(CH):
+        T[R_CHU * CH + r] = 0.0
+        T[R_CHL * CH + r] = 0.0
+        T[R_SINCE * CH + r] = 0.0
+        T[R_REBUILDS * CH + r] += 1.0
 
 
 @njit(**_OPTS)
@@ -446,6 +501,15 @@ def _publish(T, published, n_robots, r0, nr, every_lane):
 
 
 @njit(**_OPTS)
+def _same_count(T, nr):
+    n0 = T[R_NS * CH]
+    for r in range(1, nr):
+        if T[R_NS * CH + r] != n0:
+            return False
+    return True
+
+
+@njit(**_OPTS)
 def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
     k, min_samples, every = ints[I_K], ints[I_MIN_SAMPLES], ints[I_REBUILD_EVERY]
     ridge, lb, ratio, rtol = reals[F_RIDGE], reals[F_RIDGE_BIAS], reals[F_CHURN], reals[F_RTOL]
@@ -484,6 +548,9 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
     if n_ok > 0:
         _exchange(T, ring, stride, nr)
         n_need = lanes_slide(T, ratio)
+        if n_need == nr and _same_count(T, nr):  # e.g. the periodic rebuild of robots in step
+            _rebuild_chunk(T, ring, stride, int(T[R_NS * CH]))
+            n_need = 0
         if n_solve > 0:
             lanes_solve(T, ridge, lb, rtol)
         if n_need > 0:
@@ -567,7 +634,7 @@ def batched_kernels(m: int, d: int, bias_ridge: bool, chunk: int):
     name = (f"resadapt_batched_m{m}_d{d}_c{chunk}_{'b' if bias_ridge else 'f'}_"
             f"{digest.hexdigest()[:12]}")
     path = _cache_dir() / f"{name}.py"
-    if not path.exists():
+    if not path.exists() or path.read_text() != source:  # absent, partial or edited
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(source)
         os.replace(tmp, path)
