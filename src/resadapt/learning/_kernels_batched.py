@@ -158,15 +158,14 @@ def _intake(e: _Emitter, m: int, d: int) -> None:
     e.outside("return n_ok, n_solve")
 
 
-def _exchange(e: _Emitter, m: int, d: int) -> None:
-    """Ring slot shared by the chunk: its sample to row OLD, the accepted sample into it."""
+def _keep_refused(e: _Emitter, m: int, d: int) -> None:
+    """Row NEW becomes what the ring slot must hold after the step: the new sample where it
+    was accepted, the slot's old content (row OLD) elsewhere."""
     at = e.at
     e.loop()
     e(f"ok = {at('OK')} != 0.0")
     for q in range(m + d):
-        e(f"v = slot[{q * e.chunk} + lane]")
-        e(f"{at('OLD', q)} = v")
-        e(f"slot[{q * e.chunk} + lane] = {at('NEW', q)} if ok else v")
+        e(f"{at('NEW', q)} = {at('NEW', q)} if ok else {at('OLD', q)}")
 
 
 def _means(e: _Emitter, m: int, d: int) -> None:
@@ -341,13 +340,12 @@ def _substitute(e: _Emitter, m: int, d: int, bias_ridge: bool) -> None:
 
 
 def lane_source(m: int, d: int, bias_ridge: bool, chunk: int) -> str:
-    """Source of the generated functions ``lanes_intake``, ``lanes_exchange``, ``lanes_slide``
-    and ``lanes_solve``."""
+    """Source of the generated lane functions (``lanes_intake``, ``lanes_slide``, ...)."""
     rows = scratch_rows(m, d)
     out = []
     for name, args, parts in [
             ("lanes_intake", "T, u, y, k, min_samples, every", [lambda e: _intake(e, m, d)]),
-            ("lanes_exchange", "T, slot", [lambda e: _exchange(e, m, d)]),
+            ("lanes_keep_refused", "T", [lambda e: _keep_refused(e, m, d)]),
             ("lanes_slide", "T, ratio", [lambda e: _means(e, m, d),
                                          lambda e: _scatters(e, m, d)]),
             ("lanes_solve", "T, ridge, lb, rtol", [lambda e: _factor(e, m, bias_ridge),
@@ -384,8 +382,10 @@ def _exchange(T, ring, stride, nr):
         if hold[r] != h0:
             lockstep = False
     if lockstep:  # every robot of the chunk at the same ring slot: whole rows
-        h = int(h0)
-        lanes_exchange(T, ring[h * stride:h * stride + (M + D) * CH])
+        slot = ring[int(h0) * stride:int(h0) * stride + (M + D) * CH]
+        _copy(T[R_OLD * CH:(R_OLD + M + D) * CH], slot)
+        lanes_keep_refused(T)  # where refused, row NEW (only read where accepted) = OLD
+        _copy(slot, T[R_NEW * CH:(R_NEW + M + D) * CH])
         return
     for r in range(nr):
         h = int(hold[r])
