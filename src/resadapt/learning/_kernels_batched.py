@@ -13,10 +13,13 @@ condition is a select), one array with constant row offsets. LLVM then vectorize
 (4 lanes per AVX2 instruction) without runtime alias checks. Same IEEE operations per lane,
 no fast-math, no FMA contraction: bitwise what the scalar kernel computes.
 
-Where a robot's path differs from the others' (an exact rebuild of its statistics, a ring
-buffer out of step after refused samples) the kernel gathers that lane into the single
-learner's layout and calls the single learner's own compiled functions, so the rare paths are
-the single learner's code itself.
+A chunk's rows are copied into a per-thread working block, stepped there and copied back: with
+a second array in the same loop LLVM needs runtime alias checks between every pair of rows and
+gives up. Where a robot's path differs from the others' (an exact rebuild of its statistics
+alone, a ring buffer out of step after refused samples) the kernel gathers that lane into the
+single learner's layout and calls the single learner's own compiled functions, so the rare
+paths are the single learner's code itself; the periodic rebuild of robots in step runs in
+lane loops, with the same sums in the same order.
 
 Generated code is written once per (m, d, bias regularization, source version) to a module
 file in a cache folder and imported from there, so numba's disk cache keeps its machine code
