@@ -89,9 +89,8 @@ class BatchedSlidingWindowRidge:
         self._buf = np.zeros(int(offsets[-1]))
         ints = np.zeros(kb.I_LEN, dtype=np.int64)
         ints[[kb.I_STATE, kb.I_RING, kb.I_PUBLISHED, kb.I_WORK]] = offsets[:4]
-        ints[kb.I_K], ints[kb.I_MIN_SAMPLES], ints[kb.I_REBUILD_EVERY] = k, self._min_samples, \
-            self._every
-        ints[kb.I_WORKERS], ints[kb.I_WORK_LEN] = workers, work
+        ints[[kb.I_K, kb.I_MIN_SAMPLES, kb.I_REBUILD_EVERY, kb.I_WORKERS, kb.I_WORK_LEN]] = (
+            k, self._min_samples, self._every, workers, work)
         reals = np.zeros(kb.F_LEN)
         reals[[kb.F_RIDGE, kb.F_RIDGE_BIAS, kb.F_CHURN, kb.F_RTOL]] = (
             self._lam, self._lb, CHURN_RATIO, PIVOT_RTOL)
