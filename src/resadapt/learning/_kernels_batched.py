@@ -74,7 +74,8 @@ def scratch_rows(m: int, d: int) -> dict:
         ("ACT", 1), ("OK", 1), ("FULL", 1), ("SOLVE", 1), ("DUE", 1), ("NEED", 1),
         ("HOLD", 1), ("NF", 1), ("NS", 1),     # old head, sample count before and after
         ("OLD", m + d), ("NEW", m + d),        # sample leaving the window, sample entering
-        ("DXO", m), ("DXN", m), ("CXO", m), ("CXN", m), ("DYO", d), ("DYN", d),
+        ("DXO", m), ("DXN", m), ("DYO", d), ("DYN", d),
+        ("CREM", 1), ("CADD", 1),              # removal and addition coefficients (0: skip)
         ("G", m * (m + 1) // 2), ("DINV", m),  # Cholesky factor, reciprocal pivots
         ("WT", d * m), ("BT", d),              # this step's solution
     ])
@@ -194,16 +195,16 @@ def _means(e: _Emitter, m: int, d: int) -> None:
         e(f"mu{i} = {at('MU', i)}")
     for j in range(d):
         e(f"nu{j} = {at('NU', j)}")
-    for flag, c, inv, sign, dx, cx, dy, row in [
-            ("full", "c_rem", "i_rem", "-", "DXO", "CXO", "DYO", "OLD"),
-            ("ok", "c_add", "i_add", "+", "DXN", "CXN", "DYN", "NEW")]:
+    e(f"{at('CREM')} = c_rem if full else 0.0")
+    e(f"{at('CADD')} = c_add if ok else 0.0")
+    for flag, c, inv, sign, dx, dy, row in [
+            ("full", "c_rem", "i_rem", "-", "DXO", "DYO", "OLD"),
+            ("ok", "c_add", "i_add", "+", "DXN", "DYN", "NEW")]:
         for i in range(m):
             e(f"v = {at(row, i)} - mu{i}")
             e(f"mu{i} = (mu{i} {sign} v * {inv}) if {flag} else mu{i}")
             e(f"chu = (chu + {c} * v * v) if {flag} else chu")
-            e(f"v = v if {flag} else 0.0")
-            e(f"{at(dx, i)} = v")
-            e(f"{at(cx, i)} = ({c} if {flag} else 0.0) * v")
+            e(f"{at(dx, i)} = v if {flag} else 0.0")
         for j in range(d):
             e(f"v = {at(row, m + j)} - nu{j}")
             e(f"nu{j} = (nu{j} {sign} v * {inv}) if {flag} else nu{j}")
@@ -232,14 +233,16 @@ def _scatters(e: _Emitter, m: int, d: int) -> None:
     e.loop()
     e("tr = 0.0")
     for i in range(m):
+        # c dx_i of _kernels._slide, for the removal and for the addition
+        e(f"cxo = {at('CREM')} * {at('DXO', i)}")
+        e(f"cxn = {at('CADD')} * {at('DXN', i)}")
         for j in range(i + 1):
-            e(f"c = ({at('C', tri(i, j))} - {at('CXO', i)} * {at('DXO', j)})"
-              f" + {at('CXN', i)} * {at('DXN', j)}")
+            e(f"c = ({at('C', tri(i, j))} - cxo * {at('DXO', j)}) + cxn * {at('DXN', j)}")
             e(f"{at('C', tri(i, j))} = c")
         e("tr += c")
         for j in range(d):
             x = at("X", i * d + j)
-            e(f"{x} = ({x} - {at('CXO', i)} * {at('DYO', j)}) + {at('CXN', i)} * {at('DYN', j)}")
+            e(f"{x} = ({x} - cxo * {at('DYO', j)}) + cxn * {at('DYN', j)}")
     e(f"need = ({at('OK')} != 0.0) & (({at('DUE')} != 0.0) | ({at('CHU')} > ratio * tr)"
       f" | ({at('CHL')} > ratio * {at('SLL')}))")
     e(f"{at('NEED')} = 1.0 if need else 0.0")
@@ -374,7 +377,7 @@ def _copy(dst, src):
 
 
 @njit(**_OPTS)
-def _exchange(T, ring, stride, nr):
+def _exchange(T, ring, stride, nr, n_ok):
     """The sample leaving each window to row OLD; the accepted sample into the ring (slot t
     of this chunk at ``ring[t * stride:]``)."""
     ok = T[R_OK * CH:(R_OK + 1) * CH]
@@ -387,7 +390,8 @@ def _exchange(T, ring, stride, nr):
     if lockstep:  # every robot of the chunk at the same ring slot: whole rows
         slot = ring[int(h0) * stride:int(h0) * stride + (M + D) * CH]
         _copy(T[R_OLD * CH:(R_OLD + M + D) * CH], slot)
-        lanes_keep_refused(T)  # where refused, row NEW (only read where accepted) = OLD
+        if n_ok < CH:  # where refused, row NEW (only read where accepted) becomes OLD
+            lanes_keep_refused(T)
         _copy(slot, T[R_NEW * CH:(R_NEW + M + D) * CH])
         return
     for r in range(nr):
@@ -549,7 +553,7 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
     for r in range(nr):
         accepted[r0 + r] = T[R_OK * CH + r] != 0.0
     if n_ok > 0:
-        _exchange(T, ring, stride, nr)
+        _exchange(T, ring, stride, nr, n_ok)
         n_need = lanes_slide(T, ratio)
         if n_need == nr and _same_count(T, nr):  # e.g. the periodic rebuild of robots in step
             _rebuild_chunk(T, ring, stride, int(T[R_NS * CH]))
