@@ -261,68 +261,35 @@ def update_kernel(m: int, d: int, r: int):
         ws[L.P_PREV_FRESH] = 1.0 if fresh else 0.0
         ws[L.P_LEARNED_NOW] = 0.0
         held = int(ws[L.P_PARITY])
-        form = 1 - held
         oha, ohb = o_slot_a[held], o_slot_b[held]
-        ofa, ofb = o_slot_a[form], o_slot_b[form]
+        ofa, ofb = o_slot_a[1 - held], o_slot_b[1 - held]
+        p = ws[:L.P_SIZE]
+        u_held = ws[o_u:o_u + m]
         if ws[L.P_HAVE_HELD] != 0.0 and (event & L.EV_USABLE) != 0:
             if spans_held:
                 ws[L.P_SKIPPED] += 1.0
             elif (event & L.EV_HAVE_YDD) != 0:
-                alpha = ws[L.P_ALPHA]
-                finite = True
-                label = np.empty(r)
-                cov = np.empty(m)
-                pred = np.dot(ws[oha:oha + r * m].reshape((r, m)), ws[o_u:o_u + m])
-                for i in range(r):
-                    acc = (ydd[i] - pred[i]) - ws[ohb + i]
-                    if not math.isfinite(acc):
-                        finite = False
-                    label[i] = acc
-                for j in range(m):
-                    cov[j] = ws[o_u + j] * ws[o_scale + j]
-                    if not math.isfinite(cov[j]):
-                        finite = False
+                cov = ws[o_cov:o_cov + m]
+                label = ws[o_label:o_label + r]
                 ok = 0
-                if finite:
-                    filt = alpha < 1.0 and ws[L.P_HAVE_FILTER] != 0.0
-                    for i in range(r):
-                        if filt:
-                            ws[o_label + i] += alpha * (label[i] - ws[o_label + i])
-                        else:
-                            ws[o_label + i] = label[i]
-                    for j in range(m):
-                        if filt:
-                            ws[o_cov + j] += alpha * (cov[j] - ws[o_cov + j])
-                        else:
-                            ws[o_cov + j] = cov[j]
-                    ws[L.P_HAVE_FILTER] = 1.0
-                    ok = window_step(ws[o_cov:o_cov + m], ws[o_label:o_label + r], f, s, m, r)
+                if label_sample(ydd, ws[oha:oha + dm].reshape((d, m)), ws[ohb:ohb + d], u_held,
+                                ws[o_scale:o_scale + m], p, cov, label):
+                    ok = window_step(cov, label, f, s, m, r)
                 if ok > 0:
                     ws[L.P_LEARNED] += 1.0
                     ws[L.P_LEARNED_NOW] = 1.0
                 else:
                     ws[L.P_REFUSED] += 1.0
-        # corrected model; the forming sample keeps a_bar, b_bar
+        # corrected model (the learner's weight and bias read in its flat state); the forming
+        # sample keeps a_bar, b_bar
         ow, ob = s[O_W], s[O_B]
-        for i in range(d):
-            ws[ofb + i] = b_bar[i]
-            ws[o_b + i] = b_bar[i]
-            for j in range(m):
-                ws[ofa + i * m + j] = a_bar[i, j]
-                ws[o_a + i * m + j] = a_bar[i, j]
-        for i in range(r):
-            ws[o_b + i] += f[ob + i]
-            for j in range(m):
-                ws[o_a + i * m + j] += f[ow + i * m + j] * ws[o_scale + j]
-        ws[L.P_FALLBACK_NOW] = 0.0
-        kind = int(ws[L.P_CHECK])
-        if kind != L.CHECK_NONE:
-            a_out = ws[o_a:o_a + dm].reshape((d, m))
-            a_keep = ws[ofa:ofa + dm].reshape((d, m))
-            if not gain_passes(kind, a_keep, a_out, ws[L.P_RATIO]):
-                fall_back(a_out, a_keep, ws[o_u:o_u + m], r, ws[o_b:o_b + d])
-                ws[L.P_FALLBACK_NOW] = 1.0
-                ws[L.P_FALLBACKS] += 1.0
+        fell_back = correct_model(a_bar, b_bar, f[ow:ow + r * m].reshape((r, m)), f[ob:ob + r],
+                                  ws[o_scale:o_scale + m], p, u_held,
+                                  ws[o_a:o_a + dm].reshape((d, m)), ws[o_b:o_b + d],
+                                  ws[ofa:ofa + dm].reshape((d, m)), ws[ofb:ofb + d])
+        ws[L.P_FALLBACK_NOW] = 1.0 if fell_back else 0.0
+        if fell_back:
+            ws[L.P_FALLBACKS] += 1.0
         return 0
 
     return numba.njit(**_OPTS)(update)
