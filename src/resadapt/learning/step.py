@@ -194,7 +194,7 @@ class ResidualStep:
             self._k_label, self._k_correct = k.label_sample, k.correct_model
 
         # one float workspace for every small array, so a kernel call passes it once
-        lay = self._layout = workspace_layout(m, d, r)
+        lay = workspace_layout(m, d, r)
         ws = self._ws = np.zeros(lay["size"])
         self._p = ws[:P_SIZE]
         ws[P_ROWS] = r
