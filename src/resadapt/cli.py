@@ -168,7 +168,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_scenarios(args) -> int:
-    from resadapt.experiments.config import leaf_keys, settable_keys
+    from resadapt.config import leaf_keys, settable_keys
     from resadapt.robots import ROBOT_NAMES, get_robot
 
     names = [args.robot] if args.robot else list(ROBOT_NAMES)

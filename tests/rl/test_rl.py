@@ -14,8 +14,8 @@ gym = pytest.importorskip("gymnasium")
 pytest.importorskip("stable_baselines3")
 
 import resadapt.rl  # noqa: E402  (registers the environments)
+from resadapt.config import apply_overrides  # noqa: E402
 from resadapt.errors import ConfigError, ResadaptError  # noqa: E402
-from resadapt.experiments.config import apply_overrides  # noqa: E402
 from resadapt.experiments.run import RunRequest, execute  # noqa: E402
 from resadapt.rl.train import train  # noqa: E402
 from resadapt.robots import get_robot  # noqa: E402

@@ -74,7 +74,9 @@ def _jittery_metrics(robot):
 
 @dataclasses.dataclass(frozen=True)
 class LaxFaults(FaultConfig):
-    """A fault config whose rates are not validated (config validators are not inherited)."""
+    """A fault config whose rates are not validated (its validators replaced by no-ops)."""
+
+    validate_sensor_nan_rate = validate_dropout_rate = staticmethod(lambda value, key: None)
 
 
 BROKEN = {

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from resadapt.experiments.config import apply_overrides
+from resadapt.config import apply_overrides
 from resadapt.robots import get_robot
 from resadapt.sim.loop import run_loop
 

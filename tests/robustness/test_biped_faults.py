@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from helpers import without_timing
 
+from resadapt.config import apply_overrides
 from resadapt.errors import ConfigError
-from resadapt.experiments.config import apply_overrides
 from resadapt.experiments.run import RunRequest, execute
 from resadapt.robots.biped import SPEC as BIPED
 

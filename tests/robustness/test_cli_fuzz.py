@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from resadapt.cli import main
-from resadapt.experiments.config import settable_keys
+from resadapt.config import settable_keys
 from resadapt.robots import ROBOT_NAMES, get_robot
 
 RUN_FILES = {"config.json", "series.npz", "summary.json"}

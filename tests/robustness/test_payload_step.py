@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from resadapt.experiments.config import apply_overrides
+from resadapt.config import apply_overrides
 from resadapt.experiments.run import RunRequest, execute, resolve
 from resadapt.robots.quadruped import SPEC
 from resadapt.robots.quadruped.robot import payload_mass_at

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from resadapt.config import apply_overrides
 from resadapt.errors import ConfigError
-from resadapt.experiments.config import apply_overrides
 from resadapt.experiments.run import RunRequest, execute
 from resadapt.robots.quadruped import SPEC as QUADRUPED
 from resadapt.sim.faults import FaultConfig, SensorGuard

@@ -10,8 +10,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from resadapt.config import apply_overrides
 from resadapt.errors import ConfigError
-from resadapt.experiments.config import apply_overrides
 from resadapt.robots import get_robot
 from resadapt.sim.latency import DelayConfig, DelayLine, whole_steps
 from resadapt.sim.loop import run_loop

@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from resadapt.config import apply_overrides
 from resadapt.errors import ConfigError
-from resadapt.experiments.config import apply_overrides
 from resadapt.sim.loop import run_loop
 from resadapt.sim.push import PushConfig, Pusher
 

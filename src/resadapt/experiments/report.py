@@ -246,7 +246,7 @@ def numeric_axis(values: Sequence[str]) -> tuple[int | None, dict[str, float]] |
 
 def key_unit(robot: str | None, key: str) -> str:
     """The unit of a ``--set`` key: the first ``[...]`` of its help text ("" if none)."""
-    from resadapt.experiments.config import leaf_keys
+    from resadapt.config import leaf_keys
     from resadapt.experiments.plots import robot_spec
 
     spec = robot_spec(robot)

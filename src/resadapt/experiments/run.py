@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from resadapt.config import apply_overrides, parse_set_arguments, to_dict
 from resadapt.errors import ConfigError
 from resadapt.experiments.artifacts import fresh_dir, write_json, write_series
-from resadapt.experiments.config import apply_overrides, parse_set_arguments, to_dict
 from resadapt.robots import ROBOT_NAMES, get_robot
 from resadapt.sim.loop import CapturedWarnings, LoopResult, run_loop
 

@@ -27,8 +27,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from resadapt.config import apply_overrides
 from resadapt.errors import ConfigError
-from resadapt.experiments.config import apply_overrides
 from resadapt.rl.settings import A1EnvConfig
 from resadapt.robots.quadruped import SPEC
 from resadapt.robots.quadruped.constants import IZ

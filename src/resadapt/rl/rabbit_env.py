@@ -38,8 +38,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from resadapt.config import apply_overrides
 from resadapt.errors import ConfigError
-from resadapt.experiments.config import apply_overrides
 from resadapt.rl.settings import RabbitEnvConfig
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped import constants as C

@@ -31,9 +31,9 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from resadapt.config import apply_overrides, to_dict
 from resadapt.errors import ConfigError
 from resadapt.experiments.artifacts import write_json
-from resadapt.experiments.config import apply_overrides, to_dict
 from resadapt.rl.settings import TrainConfig
 from resadapt.robots.biped.policy import OBSERVATION, metadata_path
 
@@ -225,7 +225,7 @@ def train(scenario: str, samples: int, seed: int, out: Path, sets: dict[str, Any
 
 
 def train_command(args) -> int:
-    from resadapt.experiments.config import parse_set_arguments
+    from resadapt.config import parse_set_arguments
 
     meta = train(args.scenario, args.samples, args.seed, args.out,
                  parse_set_arguments(args.sets), resume=args.resume,

@@ -138,7 +138,7 @@ def _check_unknown_controller(spec: RobotSpec, seed: int, where: str) -> None:
 
 
 def _config(spec: RobotSpec, scenario: str | None, overrides: Mapping[str, Any]):
-    from resadapt.experiments.config import apply_overrides
+    from resadapt.config import apply_overrides
 
     return apply_overrides(spec.default_config(),
                            {**spec.scenario(scenario).overrides, **overrides})

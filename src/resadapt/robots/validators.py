@@ -1,7 +1,7 @@
 """Field validators shared by the robots' configs, one message per rule.
 
 A config dataclass uses one as ``validate_<field> = staticmethod(positive)``; the overrides
-parser (:mod:`resadapt.experiments.config`) calls it with the parsed value and the dotted key,
+parser (:mod:`resadapt.config`) calls it with the parsed value and the dotted key,
 and a bad value raises :class:`~resadapt.errors.ConfigError` naming both and what is expected.
 """
 

@@ -52,8 +52,8 @@ def test_same_seed_same_summary():
 
 @pytest.mark.parametrize("value", ["1", "2.5", "nan"])
 def test_gain_ratio_at_or_above_the_nominal_gains_own_is_refused(value):
+    from resadapt.config import apply_overrides
     from resadapt.errors import ConfigError
-    from resadapt.experiments.config import apply_overrides
     from resadapt.robots.arm.scenarios import default_config
 
     with pytest.raises(ConfigError, match="min_gain_ratio"):

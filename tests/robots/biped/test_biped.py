@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from resadapt.config import apply_overrides
 from resadapt.control.bezier import bezier_eval, bezier_reference
 from resadapt.control.clf import RESCLF
 from resadapt.errors import ConfigError, UnknownChoiceError
-from resadapt.experiments.config import apply_overrides
 from resadapt.learning.step import HurwitzGainCheck
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped import constants as C

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from resadapt.config import apply_overrides
 from resadapt.errors import ConfigError, UnknownChoiceError
-from resadapt.experiments.config import apply_overrides
 from resadapt.robots.biped import SPEC
 from resadapt.sim.loop import run_loop
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from resadapt.experiments.config import apply_overrides
+from resadapt.config import apply_overrides
 from resadapt.experiments.run import RunRequest, execute
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped.robot import BipedRobot

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from resadapt.experiments.config import apply_overrides
+from resadapt.config import apply_overrides
 from resadapt.robots import get_robot
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.sensing import (

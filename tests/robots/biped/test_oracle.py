@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from resadapt.experiments.config import apply_overrides
+from resadapt.config import apply_overrides
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped.gait import output_kernel
 from resadapt.sim.loop import run_loop

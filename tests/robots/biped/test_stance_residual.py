@@ -112,7 +112,7 @@ def test_lowpass_alpha():
 @pytest.mark.parametrize("method,window", [("window", "restore"), ("window", "keep"),
                                            ("rls", "restore")])
 def test_robot_builds_its_residual_from_the_config(method, window):
-    from resadapt.experiments.config import apply_overrides
+    from resadapt.config import apply_overrides
     from resadapt.robots.biped import SPEC
 
     cfg = apply_overrides(SPEC.default_config(), {"learner.method": method,

@@ -18,7 +18,7 @@ SPEC = get_robot("go2")
 
 
 def _robot(controller="nominal", **overrides):
-    from resadapt.experiments.config import apply_overrides
+    from resadapt.config import apply_overrides
 
     return SPEC.build(apply_overrides(default_config(), overrides), controller, 0)
 

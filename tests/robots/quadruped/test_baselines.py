@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from resadapt.config import apply_overrides
 from resadapt.control.adaptive import (
     L1Observer,
     RandomFourierResidual,
@@ -16,7 +17,6 @@ from resadapt.control.adaptive import (
     rigid_body_regressor,
 )
 from resadapt.errors import ConfigError, UnknownChoiceError
-from resadapt.experiments.config import apply_overrides
 from resadapt.robots.quadruped import SPEC
 from resadapt.robots.quadruped.baselines import BASELINES
 from resadapt.robots.quadruped.constants import GRAVITY, NOMINAL_INERTIA_BODY, NOMINAL_MASS_KG

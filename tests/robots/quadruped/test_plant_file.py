@@ -12,8 +12,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from resadapt.config import apply_overrides
 from resadapt.errors import ConfigError
-from resadapt.experiments.config import apply_overrides
 from resadapt.robots.plant_file import load_file_plant, load_spec
 from resadapt.robots.quadruped import SPEC
 from resadapt.robots.quadruped import constants as c

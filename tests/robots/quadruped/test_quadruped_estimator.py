@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from resadapt.config import apply_overrides
 from resadapt.errors import ConfigError
-from resadapt.experiments.config import apply_overrides
 from resadapt.robots.quadruped import SPEC
 from resadapt.sim.loop import run_loop
 

@@ -236,7 +236,7 @@ def load_definition(path: Path | None = None) -> SuiteDefinition:
 
 
 def _settable(robot: str) -> set[str]:
-    from resadapt.experiments.config import settable_keys
+    from resadapt.config import settable_keys
     from resadapt.robots import get_robot
 
     return set(settable_keys(get_robot(robot).default_config()))

@@ -104,8 +104,8 @@ def compare(scenario: str, duration_s: float, controllers=FIG3_CONTROLLERS,
 
 
 def main(argv: list[str] | None = None) -> int:
+    from resadapt.config import parse_set_arguments
     from resadapt.errors import ResadaptError
-    from resadapt.experiments.config import parse_set_arguments
 
     p = argparse.ArgumentParser(prog="python -m resadapt.robots.biped.fig3",
                                 description="Fig. 3's metrics for each controller")

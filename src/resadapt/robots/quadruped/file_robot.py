@@ -72,7 +72,7 @@ class FileQuadruped:
     def default_config(self) -> QuadrupedConfig:
         """The quadruped's settings at this robot's height, ``torque_limit`` at its largest
         motor's limit (so each motor keeps the file's own), then ``settings``."""
-        from resadapt.experiments.config import apply_overrides
+        from resadapt.config import apply_overrides
 
         config = dataclasses.replace(QuadrupedConfig(), height=self.body.standing_height,
                                      torque_limit=float(self.body.torque_limits.max()))

@@ -166,7 +166,7 @@ def _set(node: Any, parts: list[str], text: Any, full_key: str, valid: list[str]
                 node, **{head: _set(fresh, [scalar], text, full_key, valid)}
             )
         value = parse_value(text, hints[head], full_key)
-        check = type(node).__dict__.get("validate_" + head)
+        check = getattr(type(node), "validate_" + head, None)  # inherited validators too
         if check is not None:
             check(value, full_key)
         return dataclasses.replace(node, **{head: value})

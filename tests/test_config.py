@@ -6,13 +6,13 @@ from typing import Literal
 
 import pytest
 
-from resadapt.errors import ConfigError, UnknownChoiceError
-from resadapt.experiments.config import (
+from resadapt.config import (
     apply_overrides,
     parse_set_arguments,
     settable_keys,
     to_dict,
 )
+from resadapt.errors import ConfigError, UnknownChoiceError
 
 
 @dataclass(frozen=True)
@@ -104,3 +104,24 @@ def test_parse_set_arguments():
 def test_to_dict_is_json_friendly():
     d = to_dict(apply_overrides(Cfg(), {"torque_limit": "inf"}))
     assert d["torque_limit"] == "inf" and d["payload"]["offset"] == [0.0, 0.0, 0.0]
+
+
+@dataclass(frozen=True)
+class _Base:
+    rate: float = 1.0
+
+    @staticmethod
+    def validate_rate(value: float, key: str) -> None:
+        if value < 0.0:
+            raise ConfigError(f"bad value {value!r} for {key}; expected a number >= 0")
+
+
+@dataclass(frozen=True)
+class _Derived(_Base):
+    extra: int = 0
+
+
+def test_a_subclass_inherits_its_base_validators():
+    assert apply_overrides(_Derived(), {"rate": "2"}).rate == 2.0
+    with pytest.raises(ConfigError, match="rate"):
+        apply_overrides(_Derived(), {"rate": "-1"})
