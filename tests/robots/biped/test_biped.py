@@ -535,7 +535,7 @@ def test_gain_check_falls_back_to_the_nominal_gain_with_the_residual_offset():
         return solve(eta, a, b)
 
     c.qp.solve = spy
-    terms = c.nominal.terms
+    terms = c.model_terms  # the step's nominal (a_bar, b_bar), fused or not
     reverser = ReversingLearner(robot.residual.bias)
     robot.residual.set_learner(reverser)
 
@@ -545,7 +545,7 @@ def test_gain_check_falls_back_to_the_nominal_gain_with_the_residual_offset():
         reverser.weight_view[:] = -2.0 * a_bar  # corrected gain -a_bar
         return a_bar, b_bar
 
-    c.nominal.terms = nominal_spy
+    c.model_terms = nominal_spy
     bias = reverser.bias_view.copy()
     u_prev = c.qp.u_prev.copy()
     robot.control()

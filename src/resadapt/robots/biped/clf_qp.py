@@ -97,6 +97,37 @@ def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weig
     return v, lfv
 
 
+# layout of ClfQp.ws: the scalars, then u_prev (m), P_eps (2m x 2m), k_target (m x 2m)
+Q_RATE, Q_TORQUE_WEIGHT, Q_ACCEL_WEIGHT, Q_SLACK_WEIGHT, Q_SMOOTH_WEIGHT, Q_V, Q_LFV = range(7)
+Q_U_PREV = 7
+
+
+@numba.njit(cache=True)
+def build_ws_kernel(eta, a, b, ws, H, g, A, upper):
+    """:func:`build_kernel` with its settings, u_prev, P_eps and k_target read from one
+    workspace ``ws`` (layout ``Q_*``), V and L_f V written into it."""
+    m = a.shape[0]
+    n2 = 2 * m
+    o_p = Q_U_PREV + m
+    o_k = o_p + n2 * n2
+    v, lfv = build_kernel(eta, a, b, ws[o_p:o_k].reshape((n2, n2)), ws[Q_RATE],
+                          ws[Q_TORQUE_WEIGHT], ws[Q_ACCEL_WEIGHT], ws[Q_SLACK_WEIGHT],
+                          ws[Q_U_PREV:o_p], ws[Q_SMOOTH_WEIGHT],
+                          ws[o_k:o_k + m * n2].reshape((m, n2)), H, g, A, upper)
+    ws[Q_V] = v
+    ws[Q_LFV] = lfv
+
+
+def _ws_scalar(index: int, doc: str) -> property:
+    def get(self) -> float:
+        return float(self.ws[index])
+
+    def put(self, value: float) -> None:
+        self.ws[index] = value
+
+    return property(get, put, doc=doc)
+
+
 class ClfQp(InPlaceQPBuilder):
     """Builds and solves the CLF-QP for given output terms, in preallocated arrays.
 
@@ -112,10 +143,17 @@ class ClfQp(InPlaceQPBuilder):
         self._qp = InPlaceQP(m + 1, 1, solver)  # an unknown solver raises here
         self.clf = clf
         self.accel_target = accel_target
-        self._k_target = (clf.K_eps.copy() if accel_target == "lqr"
-                          else np.zeros_like(clf.K_eps))
+        # every setting the build reads, in one array (layout Q_*): one argument to the kernel
+        n2 = 2 * m
+        ws = self.ws = np.zeros(Q_U_PREV + m + n2 * n2 + m * n2)
+        self.u_prev = ws[Q_U_PREV:Q_U_PREV + m]  # last applied input, for the smoothing term
+        o_p = Q_U_PREV + m
+        ws[o_p:o_p + n2 * n2] = np.asarray(clf.P_eps, dtype=float).reshape(-1)
+        self._k_target = ws[o_p + n2 * n2:].reshape(m, n2)
+        if accel_target == "lqr":
+            self._k_target[:] = clf.K_eps
+        ws[Q_RATE] = clf.rate
         self.smooth_weight = smooth_weight
-        self.u_prev = np.zeros(m)  # last applied input, for the smoothing term
         self.torque_weight = torque_weight
         self.accel_weight = accel_weight
         self.torque_limit = torque_limit
@@ -125,16 +163,18 @@ class ClfQp(InPlaceQPBuilder):
         self._qp.blower[:m] = -torque_limit
         self._qp.bupper[:m] = torque_limit
         self._upper = self._qp.bupper[m + 1:]  # the CLF row's bound, refilled by build
-        self.V = self.LfV = 0.0
+
+    torque_weight = _ws_scalar(Q_TORQUE_WEIGHT, "w_u, the weight of u'u")
+    accel_weight = _ws_scalar(Q_ACCEL_WEIGHT, "w_mu, the weight of |a u + b - mu_t|^2")
+    slack_weight = _ws_scalar(Q_SLACK_WEIGHT, "p, the weight of the slack's square")
+    smooth_weight = _ws_scalar(Q_SMOOTH_WEIGHT, "w_s, the weight of |u - u_prev|^2")
+    V = _ws_scalar(Q_V, "the CLF's V at the last build")
+    LfV = _ws_scalar(Q_LFV, "L_f V at the last build")
 
     def build(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray) -> QuadraticProgram:
         """The QP at this state, built in place (``problem``)."""
         qp = self._qp
-        self.V, self.LfV = build_kernel(
-            eta, a, b, self.clf.P_eps, self.clf.rate, self.torque_weight, self.accel_weight,
-            self.slack_weight, self.u_prev, self.smooth_weight, self._k_target, qp.H, qp.g,
-            qp.A, self._upper,
-        )
+        build_ws_kernel(eta, a, b, self.ws, qp.H, qp.g, qp.A, self._upper)
         return qp.problem
 
     def solve(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray) -> QPResult:

@@ -51,8 +51,16 @@ from resadapt.learning import make_learner
 from resadapt.learning.step import HurwitzGainCheck, ResidualStep, trust_options
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.clf_qp import ClfQp
-from resadapt.robots.biped.dynamics import NominalDynamics
-from resadapt.robots.biped.gait import Gait, VirtualConstraints, load_gait
+from resadapt.robots.biped.dynamics import NominalDynamics, nominal_kernel
+from resadapt.robots.biped.gait import (
+    V_ACCEL,
+    V_JAC_Y,
+    V_JY_DQD,
+    Gait,
+    VirtualConstraints,
+    load_gait,
+    outputs_ws_kernel,
+)
 from resadapt.robots.biped.model import PlantParameters, build_model
 from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.robots.biped.speed import OverspeedLimiter
@@ -80,6 +88,19 @@ def take_input(x, stance, u, u_prev, torque):
         for k in range(4):
             torque[k] = x[(k + 2) % 4]
     return x[4] if x.shape[0] > 4 else math.nan
+
+
+@numba.njit(cache=True)
+def model_kernel(q, qd, stance, fresh, alpha, outputs_ws, nominal_ws, table):
+    """The step's outputs and nominal model in one compiled call: y, dy, J_y, Jdot_y qd, the
+    phase s and the finite-difference ydd into ``outputs_ws``
+    (:func:`~resadapt.robots.biped.gait.outputs_ws_kernel`), then a_bar, b_bar at the same
+    reading into ``nominal_ws`` (:func:`~resadapt.robots.biped.dynamics.nominal_kernel`).
+    Returns (s, whether ydd is a new estimate)."""
+    s, ready = outputs_ws_kernel(q, qd, stance, fresh, alpha, outputs_ws)
+    nominal_kernel(q, qd, stance, outputs_ws[V_JAC_Y:V_JY_DQD].reshape((4, q.shape[0])),
+                   outputs_ws[V_JY_DQD:V_ACCEL], nominal_ws, table)
+    return s, ready
 
 
 class SpanAcceleration:
@@ -283,6 +304,20 @@ class BipedController:
                 self.windows.touchdown(self.stance, residual)
 
     # -- the control step ------------------------------------------------------------------
+    def model_terms(self, q: np.ndarray, qd: np.ndarray,
+                    fresh: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Evaluate ``outputs`` at the reading (q, qd) and return the nominal (a_bar, b_bar)
+        there: one compiled call (:func:`model_kernel`) when the nominal model is fused (see
+        :class:`~resadapt.robots.biped.dynamics.NominalDynamics`), else ``outputs.update``
+        then ``nominal.terms``. The same numbers either way."""
+        out, nominal = self.outputs, self.nominal
+        if nominal.table is None:
+            out.update(q, qd, self.stance, fresh)
+            return nominal.terms(q, qd, self.stance, out.jac_y, out.jy_dqd)
+        out.s, out.ydd_ready = model_kernel(q, qd, self.stance, fresh, out.alpha, out.ws,
+                                            nominal.ws, nominal.table)
+        return nominal.a, nominal.b
+
     def learn_and_correct(self, fresh: bool, a_bar: np.ndarray,
                           b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Label the last period's sample with the outputs' ydd (the difference of dy across
@@ -315,9 +350,8 @@ class BipedController:
         """
         out = self.outputs
         stance = self.stance
-        out.update(q, qd, stance, fresh)
+        a_bar, b_bar = self.model_terms(q, qd, fresh)
         residual = self.residual
-        a_bar, b_bar = self.nominal.terms(q, qd, stance, out.jac_y, out.jy_dqd)
         adaptive = self.adaptive
         if adaptive is not None:
             a, b = adaptive.model(out.dy, a_bar, b_bar, fresh)

@@ -11,8 +11,14 @@ centre)::
     qdd       = A_q u + b_q
     ydd       = J_y qdd + Jdot_y qd = a_bar u + b_bar
 
-One ``mj_forward`` (about 3 us: it also factors M, and gives -M^-1 h) and one ``mj_solveM``
-with six right-hand sides, between two small compiled kernels.
+The terms need M's factor, h and two solves with M: MuJoCo's ``mj_kinematics``, ``mj_comPos``,
+``mj_makeM``, ``mj_factorM``, ``mj_comVel`` and ``mj_rne`` (the part of ``mj_forward`` that
+computes them; the rest of it, collision, constraints, actuation and sensors, has nothing to
+do in this contact-free, unactuated model), then ``mj_solveM`` for ``-M^-1 h`` and for
+``M^-1 [B'; J_c']``, all called from one compiled kernel (:func:`nominal_kernel`, through
+:mod:`resadapt.sim.mujoco_c`). The results equal ``mj_forward`` + ``mj_solveM`` through the
+Python bindings bit for bit (checked once per process before the kernel is used, and in the
+tests); where the C library cannot be reached the bindings are used.
 
 :func:`rigid_impact` is the HZD literature's impact model (rigid, plastic, instantaneous; the
 old stance foot lifts off), used to verify the gait and the model (tests); the simulated plant
@@ -26,6 +32,8 @@ import numba
 import numpy as np
 
 from resadapt.robots.biped import constants as C
+from resadapt.sim import mujoco_c
+from resadapt.sim.mujoco_c import call, call_rne, call_solve_m, f64_array
 
 
 @numba.njit(cache=True)
@@ -134,6 +142,52 @@ def constrained_kernel(minv_rhs, qacc_free, jac_c, jc_dqd, jac_y, jy_dqd, a_out,
         b_out[i] = acc
 
 
+# layout of NominalDynamics.ws (one float array, so the compiled call takes one argument)
+W_GEOMETRY, W_RHS, W_MINV_RHS, W_JC_DQD, W_A, W_B, W_SIZE = 0, 4, 46, 88, 90, 106, 110
+# the data arrays of NominalDynamics.table, after its functions
+T_QPOS, T_QVEL, T_QFRC_BIAS, T_QFRC_SMOOTH, T_QACC_SMOOTH = range(mujoco_c.FIRST_ARRAY,
+                                                                  mujoco_c.FIRST_ARRAY + 5)
+TABLE_ARRAYS = ("qpos", "qvel", "qfrc_bias", "qfrc_smooth", "qacc_smooth")
+
+
+@numba.njit(cache=True)
+def nominal_kernel(q, qd, stance, jac_y, jy_dqd, ws, table):
+    """:meth:`NominalDynamics.terms` in one compiled call: a_bar, b_bar into ``ws`` (layout
+    ``W_*``), with MuJoCo's C functions called through ``table`` (:mod:`resadapt.sim.mujoco_c`).
+
+    The MuJoCo part is what ``mj_forward`` does that these terms read: kinematics, centres of
+    mass, M and its factor, velocities, and the bias h (``mj_rne`` without accelerations, into
+    ``qfrc_bias``); then, as ``mj_fwdAcceleration`` does, ``qfrc_smooth = qfrc_passive - h +
+    qfrc_applied + qfrc_actuator`` (all but h zero in this model: no passive element, no
+    applied force, no control; ``0 - h`` is that sum exactly) and ``qacc_smooth = M^-1
+    qfrc_smooth``.
+    """
+    nq = q.shape[0]
+    geometry = ws[W_GEOMETRY:W_GEOMETRY + 4]
+    rhs = ws[W_RHS:W_MINV_RHS].reshape((6, nq))
+    minv_rhs = ws[W_MINV_RHS:W_JC_DQD].reshape((6, nq))
+    jc_dqd = ws[W_JC_DQD:W_A]
+    qpos = f64_array(table[T_QPOS], nq)
+    qvel = f64_array(table[T_QVEL], nq)
+    bias = f64_array(table[T_QFRC_BIAS], nq)
+    smooth = f64_array(table[T_QFRC_SMOOTH], nq)
+    qacc_free = f64_array(table[T_QACC_SMOOTH], nq)
+    prepare_kernel(q, qd, stance, geometry, qpos, qvel, rhs, jc_dqd)
+    m, d = table[mujoco_c.MODEL], table[mujoco_c.DATA]
+    call(table[mujoco_c.F_KINEMATICS], m, d)
+    call(table[mujoco_c.F_COM_POS], m, d)
+    call(table[mujoco_c.F_MAKE_M], m, d)
+    call(table[mujoco_c.F_FACTOR_M], m, d)
+    call(table[mujoco_c.F_COM_VEL], m, d)
+    call_rne(table[mujoco_c.F_RNE], m, d, 0, table[T_QFRC_BIAS])
+    for i in range(nq):
+        smooth[i] = 0.0 - bias[i]
+    call_solve_m(table[mujoco_c.F_SOLVE_M], m, d, qacc_free, smooth, 1)
+    call_solve_m(table[mujoco_c.F_SOLVE_M], m, d, minv_rhs, rhs, 6)
+    constrained_kernel(minv_rhs, qacc_free, rhs[4:6], jc_dqd, jac_y, jy_dqd,
+                       ws[W_A:W_B].reshape((4, 4)), ws[W_B:W_SIZE])
+
+
 def rigid_impact(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray, qd: np.ndarray,
                  new_stance: int) -> tuple[np.ndarray, np.ndarray]:
     """Velocity just after a rigid plastic touchdown of leg ``new_stance``, and the impulse.
@@ -176,33 +230,59 @@ def stance_dofs(stance: int) -> tuple[int, int, int, int]:
 class NominalDynamics:
     """The controller's RABBIT model: stance-pinned output dynamics at a measured state.
 
-    One ``mj_forward`` of the contact-free nominal model factors M and gives, with no control
-    and no passive force in that model, ``qacc_smooth = -M^-1 h`` (bit for bit the solve of
-    h); one ``mj_solveM`` gives M^-1 [B'; J_c'].
+    ``mj_forward`` of the contact-free nominal model would factor M and give, with no control
+    and no passive force in that model, ``qacc_smooth = -M^-1 h``; ``mj_solveM`` gives
+    M^-1 [B'; J_c']. :meth:`terms` computes exactly that in one compiled call
+    (:func:`nominal_kernel`) when MuJoCo's C library can be called from compiled code
+    (``fused``), else through the Python bindings (:meth:`terms_bindings`, also the
+    reference the compiled call is checked against).
+
+    ``ws`` holds every array of the terms (``W_*`` offsets; ``a``, ``b``, ``jac_c``,
+    ``jc_dqd`` are views of it); ``table`` the pointers of the compiled call (None: not
+    fused).
     """
 
-    def __init__(self, model: mujoco.MjModel):
+    def __init__(self, model: mujoco.MjModel, fused: bool = True):
         self.model = model
         self.data = mujoco.MjData(model)
         self.l_femur = C.FEMUR_LENGTH_M
         self.radius = C.FOOT_RADIUS_M
         self.l_toe = C.TIBIA_LENGTH_M - C.FOOT_RADIUS_M
         self.gear = float(model.actuator_gear[0, 0])
-        self._geometry = np.array([self.l_femur, self.l_toe, self.radius, self.gear])
-        self._rhs = np.zeros((6, 7))  # [B'; J_c]
-        self._minv_rhs = np.zeros((6, 7))
+        nv = model.nv
+        ws = self.ws = np.zeros(W_SIZE)
+        self._geometry = ws[W_GEOMETRY:W_GEOMETRY + 4]
+        self._geometry[:] = (self.l_femur, self.l_toe, self.radius, self.gear)
+        self._rhs = ws[W_RHS:W_MINV_RHS].reshape(6, nv)  # [B'; J_c]
+        self._minv_rhs = ws[W_MINV_RHS:W_JC_DQD].reshape(6, nv)
         self.jac_c = self._rhs[4:6]  # the stance foot's rolling-contact Jacobian (2 x 7)
-        self.jc_dqd = np.zeros(2)
-        self.a = np.zeros((4, 4))
-        self.b = np.zeros(4)
+        self.jc_dqd = ws[W_JC_DQD:W_A]
+        self.a = ws[W_A:W_B].reshape(4, 4)
+        self.b = ws[W_B:W_SIZE]
         d = self.data
         self._qpos, self._qvel, self._qacc_free = d.qpos, d.qvel, d.qacc_smooth
+        self.table = None
+        if fused and fused_terms_available():
+            self.table = mujoco_c.pointer_table(model, d, TABLE_ARRAYS)
+
+    @property
+    def fused(self) -> bool:
+        """:meth:`terms` is one compiled call (MuJoCo's C functions called from it)."""
+        return self.table is not None
 
     def terms(self, q, qd, stance: int, jac_y, jy_dqd) -> tuple[np.ndarray, np.ndarray]:
         """(a_bar, b_bar) with ydd = a_bar u + b_bar, u in stance order [N m] -> [rad/s^2].
 
         The returned arrays are reused by the next call; copy them to keep them.
         """
+        if self.table is None:
+            return self.terms_bindings(q, qd, stance, jac_y, jy_dqd)
+        nominal_kernel(q, qd, stance, jac_y, jy_dqd, self.ws, self.table)
+        return self.a, self.b
+
+    def terms_bindings(self, q, qd, stance: int, jac_y,
+                       jy_dqd) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`terms` through the Python bindings: ``mj_forward``, ``mj_solveM``."""
         prepare_kernel(q, qd, stance, self._geometry, self._qpos, self._qvel, self._rhs,
                        self.jc_dqd)
         mujoco.mj_forward(self.model, self.data)
@@ -210,3 +290,33 @@ class NominalDynamics:
         constrained_kernel(self._minv_rhs, self._qacc_free, self.jac_c, self.jc_dqd, jac_y,
                            jy_dqd, self.a, self.b)
         return self.a, self.b
+
+
+_FUSED_OK: list[bool] = []  # decided once per process
+
+
+def fused_terms_available() -> bool:
+    """Can :func:`nominal_kernel` run here, and does it give what the bindings give, bit for
+    bit (a_bar, b_bar, and the data's M factor and h), on probe states of the nominal model?
+    Guards against a MuJoCo build whose functions differ from what the kernel assumes."""
+    if not _FUSED_OK:
+        ok = mujoco_c.library() is not None
+        if ok:
+            from resadapt.robots.biped.model import PlantParameters, build_model
+
+            model = build_model(PlantParameters(), contact=False)
+            fused = NominalDynamics(model, fused=False)
+            fused.table = mujoco_c.pointer_table(model, fused.data, TABLE_ARRAYS)
+            reference = NominalDynamics(model, fused=False)
+            rng = np.random.default_rng(0)
+            for stance in (C.RIGHT, C.LEFT, C.RIGHT):
+                q, qd = rng.normal(size=model.nq), 3.0 * rng.normal(size=model.nv)
+                jac_y, jy_dqd = rng.normal(size=(4, model.nv)), rng.normal(size=4)
+                a, b = fused.terms(q, qd, stance, jac_y, jy_dqd)
+                a_ref, b_ref = reference.terms_bindings(q, qd, stance, jac_y, jy_dqd)
+                f, r = fused.data, reference.data
+                ok = ok and all(np.array_equal(x, y) for x, y in (
+                    (a, a_ref), (b, b_ref), (f.qLD, r.qLD), (f.qfrc_bias, r.qfrc_bias),
+                    (f.qacc_smooth, r.qacc_smooth)))
+        _FUSED_OK.append(bool(ok))
+    return _FUSED_OK[0]

@@ -179,6 +179,18 @@ def outputs_kernel(q, qd, stance, fresh, alpha, params, eta, jac_y, jdot_qd, acc
     return s, ready
 
 
+# layout of VirtualConstraints.ws (one float array, so a compiled call takes it as one argument)
+V_PARAMS, V_ETA, V_JAC_Y, V_JY_DQD, V_ACCEL, V_SIZE = 0, 4, 12, 40, 44, 44 + _A_SIZE
+
+
+@numba.njit(cache=True)
+def outputs_ws_kernel(q, qd, stance, fresh, alpha, ws):
+    """:func:`outputs_kernel` on the arrays of one workspace ``ws`` (layout ``V_*``)."""
+    return outputs_kernel(q, qd, stance, fresh, alpha, ws[V_PARAMS:V_ETA], ws[V_ETA:V_JAC_Y],
+                          ws[V_JAC_Y:V_JY_DQD].reshape((4, q.shape[0])), ws[V_JY_DQD:V_ACCEL],
+                          ws[V_ACCEL:V_SIZE])
+
+
 class VirtualConstraints:
     """The controller's outputs part: y, dy, J_y, Jdot_y qd, the phase s, and the measured
     output acceleration ydd, at a measured state.
@@ -198,24 +210,25 @@ class VirtualConstraints:
                  dt: float = C.CONTROL_PERIOD_S, accel_cutoff_hz: float = 0.0):
         self.gait = gait
         self.alpha = gait.alpha if alpha is None else alpha
-        self.eta = np.zeros(8)
+        # every array below is a view of ``ws`` (layout ``V_*``)
+        ws = self.ws = np.zeros(V_SIZE)
+        self.eta = ws[V_ETA:V_JAC_Y]
         self.y = self.eta[:4]
         self.dy = self.eta[4:]
-        self.jac_y = np.zeros((4, 7))
-        self.jy_dqd = np.zeros(4)
+        self.jac_y = ws[V_JAC_Y:V_JY_DQD].reshape(4, C.NQ)
+        self.jy_dqd = ws[V_JY_DQD:V_ACCEL]
         self.s = 0.0  # phase of the last update (0 before the first)
         tau = 1.0 / (2.0 * math.pi * accel_cutoff_hz) if accel_cutoff_hz > 0.0 else -1.0
-        self._params = np.array([gait.theta_start, gait.theta_end, dt, tau])
-        self.accel_state = np.zeros(_A_SIZE)
+        self._params = ws[V_PARAMS:V_ETA]
+        self._params[:] = (gait.theta_start, gait.theta_end, dt, tau)
+        self.accel_state = ws[V_ACCEL:V_SIZE]
         self.ydd = self.accel_state[_A_EST:_A_EST + 4]
         self.ydd_ready = False
 
     def update(self, q: np.ndarray, qd: np.ndarray, stance: int, fresh: bool = True) -> None:
         """Evaluate the outputs at (q, qd) with ``stance`` the stance leg; ``fresh`` False: a
         held reading, not differenced."""
-        self.s, self.ydd_ready = outputs_kernel(q, qd, stance, fresh, self.alpha, self._params,
-                                                self.eta, self.jac_y, self.jy_dqd,
-                                                self.accel_state)
+        self.s, self.ydd_ready = outputs_ws_kernel(q, qd, stance, fresh, self.alpha, self.ws)
 
     def restart_difference(self) -> None:
         """Difference no velocity from before now (e.g. across an impact)."""

@@ -166,6 +166,8 @@ class BipedRobot(SampleAccounting):
             (self, "_touchdown", "outputs"),
             (c.outputs, "update", "outputs"),
             (c.nominal, "terms", "nominal_model"),
+            # fused, the outputs are evaluated in the same compiled call as the nominal model
+            (c, "model_terms", "nominal_model"),
             (learning, "learn_and_correct", "learner"),
             (c.residual, "hold", "learner"),
             (c.qp, "build", "qp_build"),
@@ -223,7 +225,10 @@ class BipedRobot(SampleAccounting):
             src = self.noise.read(src)
         if sensors is None:
             fresh = True
-            q, qd = src.qpos, src.qvel
+            if src is self.data:  # the views kept at construction: MjData.qpos makes a new one
+                q, qd = self._qpos, self._qvel
+            else:
+                q, qd = src.qpos, src.qvel
         else:
             fresh = sensors.read(src)
             snap = sensors.snapshot

@@ -1,0 +1,80 @@
+"""RABBIT's fused control step: the compiled call that calls MuJoCo's C functions gives the
+numbers the Python bindings give, bit for bit."""
+
+from __future__ import annotations
+
+import ctypes
+
+import mujoco
+import numpy as np
+import pytest
+
+from resadapt.config import apply_overrides
+from resadapt.robots.biped import SPEC
+from resadapt.robots.biped.dynamics import NominalDynamics, fused_terms_available
+from resadapt.robots.biped.gait import VirtualConstraints
+from resadapt.sim import mujoco_c
+from resadapt.sim.loop import run_loop
+
+pytestmark = pytest.mark.skipif(not fused_terms_available(),
+                                reason="MuJoCo's C library cannot be called from numba here")
+
+
+def make(scenario="mass2x", controller="residual"):
+    config = apply_overrides(SPEC.default_config(), SPEC.scenario(scenario).overrides)
+    return SPEC.build(config, controller, 0)
+
+
+def test_library_is_the_bindings_own_copy():
+    """A warning handler set through the bindings is the one the C library calls: the
+    compiled calls' warnings reach CapturedWarnings."""
+    lib = mujoco_c.library()
+    hook = ctypes.c_void_p.in_dll(lib, "mju_user_warning")
+    previous = mujoco.get_mju_user_warning()
+    try:
+        mujoco.set_mju_user_warning(None)
+        assert hook.value is None
+        mujoco.set_mju_user_warning(lambda text: None)
+        assert hook.value is not None
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def test_fused_model_terms_equal_the_bindings_along_a_walk():
+    """Each step of a walk (touchdowns, both stances): the fused outputs and a_bar, b_bar
+    equal VirtualConstraints.update + NominalDynamics.terms_bindings (mj_forward) bit for
+    bit, and the model data's M factor and bias as mj_forward leaves them."""
+    robot = make()
+    c = robot.controller
+    assert c.nominal.fused
+    reference = NominalDynamics(c.nominal.model, fused=False)
+    outputs = VirtualConstraints(c.outputs.gait, c.outputs.alpha, accel_cutoff_hz=0.0)
+    stances = set()
+    for _ in range(700):
+        q, qd = robot.data.qpos.copy(), robot.data.qvel.copy()
+        robot.control()
+        outputs.update(q, qd, c.stance)
+        a, b = reference.terms_bindings(q, qd, c.stance, outputs.jac_y, outputs.jy_dqd)
+        for mine, theirs in ((c.outputs.eta, outputs.eta), (c.outputs.jac_y, outputs.jac_y),
+                             (c.nominal.a, a), (c.nominal.b, b),
+                             (c.nominal.data.qLD, reference.data.qLD),
+                             (c.nominal.data.qfrc_bias, reference.data.qfrc_bias),
+                             (c.nominal.data.qacc_smooth, reference.data.qacc_smooth)):
+            np.testing.assert_array_equal(mine, theirs)
+        assert c.outputs.s == outputs.s
+        stances.add(c.stance)
+        robot.advance()
+    assert stances == {0, 1}
+
+
+@pytest.mark.parametrize("controller", ["nominal", "residual"])
+def test_unfused_step_gives_the_same_run(controller):
+    """The controller with its nominal model through the bindings (the path used where the C
+    library cannot be reached) records the same series as the fused one."""
+    fused, plain = make(controller=controller), make(controller=controller)
+    plain.controller.nominal.table = None
+    assert not plain.controller.nominal.fused
+    a, b = run_loop(fused, 0.6), run_loop(plain, 0.6)
+    assert a.series.keys() == b.series.keys()
+    for key in a.series:
+        np.testing.assert_array_equal(a.series[key], b.series[key], err_msg=key)
