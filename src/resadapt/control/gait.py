@@ -29,12 +29,39 @@ def _schedule(t_s, period_s, duty, offsets, first, in_stance, phase, lift_off, t
     return lifted
 
 
+# The schedule's numbers in one float array (``times``: period [s], duty, 1 before the first
+# update, then the n legs' offsets and phases) and its flags in one bool array (``flags``, rows
+# in_stance, lift_off, touch_down), so that a compiled caller passes the gait as two arguments.
+T_PERIOD, T_DUTY, T_FIRST, T_OFFSETS = 0, 1, 2, 3
+F_STANCE, F_LIFT_OFF, F_TOUCH_DOWN = 0, 1, 2
+
+
+@njit(cache=True)
+def gait_phase(times, flags):
+    """The legs' phases, a view of ``times``."""
+    n = flags.shape[1]
+    return times[T_OFFSETS + n:T_OFFSETS + 2 * n]
+
+
+@njit(cache=True)
+def schedule(t_s, times, flags):
+    """:meth:`PeriodicGait.update` on the gait's two arrays (see ``T_*``, ``F_*``)."""
+    n = flags.shape[1]
+    lifted = _schedule(t_s, times[T_PERIOD], times[T_DUTY], times[T_OFFSETS:T_OFFSETS + n],
+                       times[T_FIRST] != 0.0, flags[F_STANCE], gait_phase(times, flags),
+                       flags[F_LIFT_OFF], flags[F_TOUCH_DOWN])
+    times[T_FIRST] = 0.0
+    return lifted
+
+
 class PeriodicGait:
     """Contact schedule: ``update(t_s)`` fills ``in_stance`` and ``phase`` of every leg.
 
     ``phase`` is the leg's phase in its current stance or swing segment, in [0, 1).
     ``lift_off`` flags legs that switched from stance to swing at this update, ``touch_down``
-    the reverse, so callers can latch lift-off foot positions.
+    the reverse, so callers can latch lift-off foot positions. The arrays are views of
+    ``times`` and ``flags`` (see ``T_*``, ``F_*``), which compiled code updates through
+    :func:`schedule`.
     """
 
     def __init__(self, period_s: float, duty: float, offsets):
@@ -44,13 +71,18 @@ class PeriodicGait:
             raise ConfigError(f"gait duty must be in (0, 1), got {duty!r}")
         self.period_s = float(period_s)
         self.duty = float(duty)
-        self.offsets = np.ascontiguousarray(offsets, dtype=float)
-        n = self.offsets.shape[0]
-        self.in_stance = np.ones(n, dtype=bool)
-        self.phase = np.zeros(n)
-        self.lift_off = np.zeros(n, dtype=bool)
-        self.touch_down = np.zeros(n, dtype=bool)
-        self._first = True
+        offsets = np.ascontiguousarray(offsets, dtype=float).reshape(-1)
+        n = offsets.shape[0]
+        self.times = np.zeros(T_OFFSETS + 2 * n)
+        self.times[T_PERIOD], self.times[T_DUTY], self.times[T_FIRST] = period_s, duty, 1.0
+        self.offsets = self.times[T_OFFSETS:T_OFFSETS + n]
+        self.offsets[:] = offsets
+        self.phase = self.times[T_OFFSETS + n:]
+        self.flags = np.zeros((3, n), dtype=bool)
+        self.in_stance = self.flags[F_STANCE]
+        self.in_stance[:] = True
+        self.lift_off = self.flags[F_LIFT_OFF]
+        self.touch_down = self.flags[F_TOUCH_DOWN]
 
     @classmethod
     def trot(cls, period_s: float = 0.5, duty: float = 0.6) -> PeriodicGait:
@@ -67,12 +99,9 @@ class PeriodicGait:
 
     def update(self, t_s: float) -> bool:
         """The schedule at time ``t_s`` [s]; True if some leg lifted off at this update."""
-        lifted = _schedule(t_s, self.period_s, self.duty, self.offsets, self._first,
-                           self.in_stance, self.phase, self.lift_off, self.touch_down)
-        self._first = False
-        return lifted
+        return schedule(t_s, self.times, self.flags)
 
     def reset(self) -> None:
-        self._first = True
+        self.times[T_FIRST] = 1.0
         self.in_stance[:] = True
         self.phase[:] = 0.0

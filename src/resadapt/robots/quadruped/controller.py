@@ -30,15 +30,16 @@ import math
 import numpy as np
 from numba import njit
 
-from resadapt.control.gait import PeriodicGait
+from resadapt.control.gait import F_STANCE, PeriodicGait, gait_phase, schedule
 from resadapt.learning.step import ResidualStep
 
 from .body import QuadrupedBody
 from .config import QuadrupedConfig
 from .constants import GRAVITY
-from .estimator import BaseState
-from .stance_qp import StanceForceQP
-from .swing import swing_leg_torques, swing_settings
+from .estimator import ST_HEIGHT, ST_YAW, BaseState, state_views
+from .packed import offsets
+from .stance_qp import Q_FORCES, Q_G, StanceForceQP
+from .swing import N_SWING_SETTINGS, swing_leg_torques, swing_settings
 
 
 @njit(cache=True)
@@ -140,6 +141,41 @@ def leg_torques(contact, phase, start_h, rot, heading, twist, q, qd, jac, forces
     np.dot(g_map, forces, out_wrench)
 
 
+# The controller's buffer (see :mod:`.packed`): a_bar (6, 6), b_bar (6), pdd_des (6), tau (12),
+# q_des (12), the swing legs' lift-off points start_h (4, 3), the wrench G f (6), the trunk PD's
+# and the swing legs' settings, the nominal inverse inertia (3, 3, trunk frame) and 1 / mass.
+(C_A_BAR, C_B_BAR, C_PDD_DES, C_TAU, C_Q_DES, C_START_H, C_WRENCH, C_PD, C_SWING, C_INV_INERTIA,
+ C_INV_MASS, C_SIZE) = offsets(36, 6, 6, 12, 12, 12, 6, N_PD_SETTINGS, N_SWING_SETTINGS, 9, 1)
+
+
+@njit(cache=True)
+def plan(t, gait_times, gait_flags, state, ctrl):
+    """The step's first phases in one call: the gait schedule at ``t``
+    (:func:`~resadapt.control.gait.schedule`), the nominal model and the desired
+    accelerations, on the buffers of the gait, the :class:`~.estimator.BaseState` and the
+    controller (``C_*``). Returns True if some leg lifted off (its swing start is latched by
+    the caller)."""
+    lifted = schedule(t, gait_times, gait_flags)
+    rot, _, _, twist, _, _, _, _, _, _ = state_views(state)
+    nominal_model(rot, ctrl[C_INV_MASS], ctrl[C_INV_INERTIA:C_INV_INERTIA + 9].reshape((3, 3)),
+                  ctrl[C_A_BAR:C_A_BAR + 36].reshape((6, 6)), ctrl[C_B_BAR:C_B_BAR + 6])
+    desired_accel(rot, state[ST_HEIGHT], twist, state[ST_YAW], ctrl[C_PD:C_PD + N_PD_SETTINGS],
+                  ctrl[C_PDD_DES:C_PDD_DES + 6])
+    return lifted
+
+
+@njit(cache=True)
+def legs_at(gait_times, gait_flags, state, ctrl, qp, kin):
+    """:func:`leg_torques` on the buffers of the gait, the state, the controller and the stance
+    QP (its forces and grasp map)."""
+    rot, heading, _, twist, q, qd, _, _, jac, _ = state_views(state)
+    leg_torques(gait_flags[F_STANCE], gait_phase(gait_times, gait_flags),
+                ctrl[C_START_H:C_START_H + 12].reshape((4, 3)), rot, heading, twist, q, qd, jac,
+                qp[Q_FORCES:Q_FORCES + 12], qp[Q_G:Q_G + 72].reshape((6, 12)),
+                ctrl[C_SWING:C_SWING + N_SWING_SETTINGS], kin, ctrl[C_TAU:C_TAU + 12],
+                ctrl[C_Q_DES:C_Q_DES + 12], ctrl[C_WRENCH:C_WRENCH + 6])
+
+
 class TrotController:
     """Computes joint torques from a :class:`BaseState`; learns through ``residual`` if given.
 
@@ -161,33 +197,40 @@ class TrotController:
         self.body = body
         self.dt = float(dt)
         self.gait = PeriodicGait.trot(gait.period, gait.duty)
-        self._inv_mass = 1.0 / body.nominal_mass
-        self._inv_inertia = np.linalg.inv(body.nominal_inertia)
+        self._gait_times, self._gait_flags = self.gait.times, self.gait.flags
+        buf = self.buf = np.zeros(C_SIZE)  # the work arrays below are views of it (C_*)
+        self._inv_mass = buf[C_INV_MASS] = 1.0 / body.nominal_mass
+        self._inv_inertia = buf[C_INV_INERTIA:C_INV_INERTIA + 9].reshape(3, 3)
+        self._inv_inertia[:] = np.linalg.inv(body.nominal_inertia)
         self._kin = body.kinematics
         weight_n = body.nominal_mass * GRAVITY
         self.qp = StanceForceQP(gains.q_weight, gains.r_weight, gains.mu,
                                 gains.fz_min_ratio * weight_n, gains.fz_max_ratio * weight_n,
                                 weight_n, torque_limit if gains.torque_in_qp else math.inf)
         cmd = config.command
-        self.pd_settings = np.zeros(N_PD_SETTINGS)
+        self.pd_settings = buf[C_PD:C_PD + N_PD_SETTINGS]
         self.pd_settings[:P_KP] = (config.height, cmd.vx, cmd.vy, cmd.wz)
         self.pd_settings[P_KP:P_KD] = gains.kp
         self.pd_settings[P_KD:P_MAX] = gains.kd
         self.pd_settings[P_MAX:] = gains.max_accel
         target_z = -(config.height - body.foot_radius) - 0.01  # 1 cm into the ground
-        self.swing_settings = swing_settings(
+        self.swing_settings = buf[C_SWING:C_SWING + N_SWING_SETTINGS]
+        self.swing_settings[:] = swing_settings(
             self.gait.stance_duration_s, gait.raibert_gain, target_z, gait.swing_height,
             (cmd.vx, cmd.vy), cmd.wz, np.full(3, gait.swing_kp),
             np.array([gait.swing_kd * 0.5, gait.swing_kd, gait.swing_kd]))
         # work arrays
-        self.a_bar = np.zeros((6, 6))
-        self.b_bar = np.zeros(6)
+        self.a_bar = buf[C_A_BAR:C_A_BAR + 36].reshape(6, 6)
+        self.b_bar = buf[C_B_BAR:C_B_BAR + 6]
         self.a, self.b = self.a_bar, self.b_bar  # the model the QP used this step
-        self.pdd_des = np.zeros(6)
-        self.tau = np.zeros(12)
-        self.q_des = np.zeros(12)
-        self.start_h = np.zeros((4, 3))
-        self.wrench = np.zeros(6)  # u = G f of this step
+        self.pdd_des = buf[C_PDD_DES:C_PDD_DES + 6]
+        self.tau = buf[C_TAU:C_TAU + 12]
+        self.q_des = buf[C_Q_DES:C_Q_DES + 12]
+        self.start_h = buf[C_START_H:C_START_H + 12].reshape(4, 3)
+        self.wrench = buf[C_WRENCH:C_WRENCH + 6]  # u = G f of this step
+        # True: run the phases as separate calls (what profiling times); False: the fused
+        # kernels (docs/quadruped.md, "Speed"), the same arithmetic in fewer calls
+        self.phase_by_phase = False
         self.qp_failures = 0
         self.last_accel = np.full(6, np.nan)  # the acceleration of the last labelled sample
         self.residual = residual
@@ -236,20 +279,22 @@ class TrotController:
 
     def _schedule(self, t: float, state: BaseState) -> None:
         """Gait phase at ``t``; latch the lift-off foot positions of legs starting a swing."""
-        gait = self.gait
-        if gait.update(t):
-            lifted = state.foot_body @ state.heading_from_body.T
-            self.start_h[gait.lift_off] = lifted[gait.lift_off]
+        if self.gait.update(t):
+            self._latch(state)
+
+    def _latch(self, state: BaseState) -> None:
+        """The swing start (heading frame) of the legs that just lifted off."""
+        lifted = state.foot_body @ state.heading_from_body.T
+        lift_off = self.gait.lift_off
+        self.start_h[lift_off] = lifted[lift_off]
 
     def _nominal(self, state: BaseState) -> None:
         """Nominal single-rigid-body terms ``a_bar``, ``b_bar`` at the trunk's orientation."""
         nominal_model(state.rot, self._inv_mass, self._inv_inertia, self.a_bar, self.b_bar)
 
-    def _legs(self, state: BaseState, contact: np.ndarray, forces: np.ndarray) -> None:
+    def _legs(self, state: BaseState) -> None:
         """Swing-leg PD to the Raibert targets, stance torques ``J' R' (-f)``, wrench G f."""
-        leg_torques(contact, self.gait.phase, self.start_h, state.rot, state.heading_from_body,
-                    state.twist_world, state.q, state.qd, state.jac, forces, self.qp.G,
-                    self.swing_settings, self._kin, self.tau, self.q_des, self.wrench)
+        legs_at(self._gait_times, self._gait_flags, state.buf, self.buf, self.qp.buf, self._kin)
 
     def compute(self, t: float, state: BaseState, sample_ok: bool = True) -> np.ndarray:
         """Torques (12,) [N m], before the actuator limit.
@@ -257,24 +302,28 @@ class TrotController:
         ``sample_ok`` False says ``state`` comes from a held sensor reading (a fault): the
         controller acts on it but does not learn from it (see :meth:`_measure_accel`).
         """
-        self._schedule(t, state)
+        phased = self.phase_by_phase
+        if phased:
+            self._schedule(t, state)
+            self._nominal(state)
+        elif plan(t, self._gait_times, self._gait_flags, state.buf, self.buf):
+            self._latch(state)  # gait, nominal model and desired accelerations in one call
         contact = self.gait.in_stance
-        self._nominal(state)
         residual, adapter = self.residual, self.adapter
         if residual is not None:
             self._learn_and_correct(self._measure_accel(state, sample_ok), sample_ok)
         elif adapter is not None:
             acc = None if self.accel is None else self._measure_accel(state, sample_ok)
             self.a, self.b = adapter.model(state, acc, self.a_bar, self.b_bar, sample_ok)
-        desired_accel(state.rot, state.height_m, state.twist_world, state.yaw, self.pd_settings,
-                      self.pdd_des)
+        if phased:
+            desired_accel(state.rot, state.height_m, state.twist_world, state.yaw,
+                          self.pd_settings, self.pdd_des)
         if adapter is not None:
             adapter.shift(state, self.pdd_des)
-        result = self.qp.solve(self.a, self.b, state.foot_world, contact, self.pdd_des,
-                               state.jac, state.rot)
+        result = self.qp.solve_at(self.a, self.b, state, contact, self.pdd_des)
         if not result.found:
             self.qp_failures += 1
-        self._legs(state, contact, self.qp.forces)
+        self._legs(state)
         if residual is not None:
             residual.hold(self.wrench)  # learned at the next step, once its pdd is measured
         elif adapter is not None:

@@ -35,6 +35,7 @@ from .config import ESTIMATOR_ACCEL_NOISE, ESTIMATOR_ODOMETRY_NOISE
 from .constants import IJOINT_POS, IJOINT_VEL, IOMEGA, IQUAT, IZ, N_JOINTS
 from .kinematics import legs_fk_jac
 from .legs import Legs
+from .packed import offsets
 
 # Noise standard deviations at sensor_noise = 1 (per 2 ms sample).
 ACCEL_NOISE = 0.3  # [m/s^2]
@@ -42,6 +43,29 @@ GYRO_NOISE = 0.02  # [rad/s]
 ORIENTATION_NOISE = 0.003  # [rad]
 JOINT_ANGLE_NOISE = 0.002  # [rad]
 JOINT_VELOCITY_NOISE = 0.1  # [rad/s]
+
+# BaseState's buffer (``BaseState.buf``, see :mod:`.packed`): rotation (3, 3), heading from
+# body (3, 3), omega_body (3), twist_world (6), q (12), qd (12), foot_body (4, 3),
+# foot_world (4, 3), jac (4, 3, 3), accel_world (6), then the yaw [rad] and height [m].
+(ST_ROT, ST_HEADING, ST_OMEGA_BODY, ST_TWIST, ST_Q, ST_QD, ST_FOOT_BODY, ST_FOOT_WORLD, ST_JAC,
+ ST_ACCEL, ST_YAW, ST_HEIGHT, ST_SIZE) = offsets(9, 9, 3, 6, N_JOINTS, N_JOINTS, 12, 12, 36, 6,
+                                                 1, 1)
+
+
+@njit(cache=True)
+def state_views(buf):
+    """The arrays of a :class:`BaseState` from its buffer: (rot, heading_from_body,
+    omega_body, twist_world, q, qd, foot_body, foot_world, jac, accel_world)."""
+    return (buf[ST_ROT:ST_ROT + 9].reshape((3, 3)),
+            buf[ST_HEADING:ST_HEADING + 9].reshape((3, 3)),
+            buf[ST_OMEGA_BODY:ST_OMEGA_BODY + 3],
+            buf[ST_TWIST:ST_TWIST + 6],
+            buf[ST_Q:ST_Q + N_JOINTS],
+            buf[ST_QD:ST_QD + N_JOINTS],
+            buf[ST_FOOT_BODY:ST_FOOT_BODY + 12].reshape((4, 3)),
+            buf[ST_FOOT_WORLD:ST_FOOT_WORLD + 12].reshape((4, 3)),
+            buf[ST_JAC:ST_JAC + 36].reshape((4, 3, 3)),
+            buf[ST_ACCEL:ST_ACCEL + 6])
 
 
 @njit(cache=True)
@@ -146,6 +170,15 @@ def _exact_state(qpos, qvel, kin, q, qd, omega_body, twist, rot, foot_body, jac,
                             foot_body, jac, foot_world, heading)
 
 
+@njit(cache=True)
+def exact_state(qpos, qvel, kin, buf):
+    """:func:`_exact_state` into a :class:`BaseState` buffer, with yaw and height."""
+    rot, heading, omega_body, twist, q, qd, foot_body, foot_world, jac, _ = state_views(buf)
+    buf[ST_YAW] = _exact_state(qpos, qvel, kin, q, qd, omega_body, twist, rot, foot_body, jac,
+                               foot_world, heading)
+    buf[ST_HEIGHT] = qpos[IZ]
+
+
 # the Kalman kernel's scalar slots: the filter's variance and settings, the last stance-feet
 # height (and whether there is one), whether a previous gyro reading exists, the foot radius
 # [m] and its compliance [m/N], and how long before the control step's end the IMU is read
@@ -155,15 +188,15 @@ KF_P, KF_ACCEL_VAR, KF_ODO_VAR, KF_DT, KF_GRAVITY, KF_HEIGHT, KF_HAVE_HEIGHT, KF
 
 
 @njit(cache=True)
-def _kalman_state(qpos, qvel, sensordata, adr, kin, noise, contact, forces, q, qd,
-                  omega_body, twist, rot, foot_body, jac, foot_world, heading, quat, kf,
+def _kalman_state(qpos, qvel, sensordata, acc_adr, gyro_adr, kin, noise, contact, forces, q,
+                  qd, omega_body, twist, rot, foot_body, jac, foot_world, heading, quat, kf,
                   filter_v, imu_offset, imu_rot, prev_gyro, prev_acc, accel):
     """Noisy readings, kinematics, the measured trunk acceleration, and the velocity Kalman
     filter's predict and update.
 
     ``noise`` (33,): standard normals times the noise scale (empty: no noise) for the joint
     angles (12), joint velocities (12), gyro (3), orientation (3, a small body-frame rotation)
-    and accelerometer (3). ``adr`` = (accelerometer, gyro) addresses in ``sensordata``;
+    and accelerometer (3). ``acc_adr``, ``gyro_adr``: the sensors' addresses in ``sensordata``;
     ``kin`` describes the legs (the foot radius is a ``KF_*`` slot). ``kf``: the ``KF_*``
     slots. ``imu_offset`` (3,), ``imu_rot`` (3, 3): the IMU site's position in the trunk
     frame [m] and its orientation (trunk from site). ``prev_gyro``, ``prev_acc`` (3,): the
@@ -173,7 +206,6 @@ def _kalman_state(qpos, qvel, sensordata, adr, kin, noise, contact, forces, q, q
     the span the readings cover (see below), NaN until a previous reading exists. Returns
     yaw.
     """
-    acc_adr, gyro_adr = adr[0], adr[1]
     for i in range(N_JOINTS):
         q[i] = qpos[IJOINT_POS + i]
         qd[i] = qvel[IJOINT_VEL + i]
@@ -268,6 +300,40 @@ def _kalman_state(qpos, qvel, sensordata, adr, kin, noise, contact, forces, q, q
     return yaw
 
 
+# KalmanEstimator's buffer (see :mod:`.packed`): the ``KF_*`` slots, the orientation reading
+# (4), the filtered velocity (3), the IMU site's offset (3) and rotation (3, 3), the last gyro
+# and world accelerometer readings (3 + 3), then the sensors' addresses in sensordata
+# (accelerometer, gyro), the noise scale and the output's window [steps].
+(KB_KF, KB_QUAT, KB_FILTER_V, KB_IMU_OFFSET, KB_IMU_ROT, KB_PREV_GYRO, KB_PREV_ACC, KB_ACC_ADR,
+ KB_GYRO_ADR, KB_NOISE_SCALE, KB_WINDOW, KB_SIZE) = offsets(KF_SIZE, 4, 3, 3, 9, 3, 3, 1, 1, 1,
+                                                            1)
+
+
+@njit(cache=True)
+def kalman_state(qpos, qvel, sensordata, kin, noise, contact, forces, buf, kbuf):
+    """:func:`_kalman_state` between a :class:`BaseState` buffer and the estimator's
+    (``KB_*``): scales the standard normals ``noise`` by the noise scale first, and sets yaw,
+    height (from the stance feet once some were seen, else the simulator's) and, for a
+    one-step window, the velocity (the filter's output itself; a longer window is averaged by
+    the caller)."""
+    rot, heading, omega_body, twist, q, qd, foot_body, foot_world, jac, accel = state_views(buf)
+    kf = kbuf[KB_KF:KB_KF + KF_SIZE]
+    filter_v = kbuf[KB_FILTER_V:KB_FILTER_V + 3]
+    scale = kbuf[KB_NOISE_SCALE]
+    for i in range(noise.shape[0]):
+        noise[i] *= scale
+    buf[ST_YAW] = _kalman_state(
+        qpos, qvel, sensordata, int(kbuf[KB_ACC_ADR]), int(kbuf[KB_GYRO_ADR]), kin, noise,
+        contact, forces, q, qd, omega_body, twist, rot, foot_body, jac, foot_world, heading,
+        kbuf[KB_QUAT:KB_QUAT + 4], kf, filter_v, kbuf[KB_IMU_OFFSET:KB_IMU_OFFSET + 3],
+        kbuf[KB_IMU_ROT:KB_IMU_ROT + 9].reshape((3, 3)), kbuf[KB_PREV_GYRO:KB_PREV_GYRO + 3],
+        kbuf[KB_PREV_ACC:KB_PREV_ACC + 3], accel)
+    buf[ST_HEIGHT] = kf[KF_HEIGHT] if kf[KF_HAVE_HEIGHT] != 0.0 else qpos[IZ]
+    if kbuf[KB_WINDOW] == 1.0:
+        for i in range(3):
+            twist[i] = filter_v[i]
+
+
 def imu_input_lag(substeps: int) -> float:
     """How far [control periods] the interval the IMU's ``accel_world`` measures lags the last
     control step: MuJoCo computes the sensors at the start of the step's last physics step, so
@@ -282,28 +348,50 @@ class BaseState:
 
     Arrays are preallocated and filled in place; ``v_world`` and ``omega_world`` are the two
     halves of ``twist_world`` (the velocity whose difference is the measured acceleration).
-    ``legs`` names the per-leg rows: ``state.legs.FL.foot_body``.
+    ``legs`` names the per-leg rows: ``state.legs.FL.foot_body``. Every array, the yaw and
+    the height live in one buffer ``buf`` (offsets ``ST_*``), which the compiled kernels take
+    as one argument (:func:`state_views` gives them the same arrays).
     """
 
     def __init__(self):
-        self.rot = np.eye(3)  # world from trunk
-        self.heading_from_body = np.eye(3)  # Rz(yaw)' R
-        self.yaw = 0.0
-        self.omega_body = np.zeros(3)  # [rad/s]
-        self.twist_world = np.zeros(6)  # (v_world [m/s], omega_world [rad/s])
+        self.buf = np.zeros(ST_SIZE)
+        (self.rot,  # world from trunk
+         self.heading_from_body,  # Rz(yaw)' R
+         self.omega_body,  # [rad/s]
+         self.twist_world,  # (v_world [m/s], omega_world [rad/s])
+         self.q,  # [rad]
+         self.qd,  # [rad/s]
+         self.foot_body,  # foot centres relative to the trunk, trunk frame
+         self.foot_world,  # same vectors in world axes
+         self.jac,  # d foot_body / d q_leg
+         # the trunk origin's world (linear [m/s^2], angular [rad/s^2]) acceleration over the
+         # last control step as the IMU measures it; NaN when not measured (ground truth: the
+         # controller differences the exact twist instead)
+         self.accel_world) = state_views(self.buf)
+        self.rot[:] = np.eye(3)
+        self.heading_from_body[:] = np.eye(3)
+        self.accel_world[:] = np.nan
         self.v_world = self.twist_world[:3]  # trunk origin
         self.omega_world = self.twist_world[3:]
-        self.height_m = 0.0
-        self.q = np.zeros(12)  # [rad]
-        self.qd = np.zeros(12)  # [rad/s]
-        self.foot_body = np.zeros((4, 3))  # foot centres relative to the trunk, trunk frame
-        self.foot_world = np.zeros((4, 3))  # same vectors in world axes
-        self.jac = np.zeros((4, 3, 3))  # d foot_body / d q_leg
-        # the trunk origin's world (linear [m/s^2], angular [rad/s^2]) acceleration over the
-        # last control step as the IMU measures it; NaN when not measured (ground truth: the
-        # controller differences the exact twist instead)
-        self.accel_world = np.full(6, np.nan)
         self.legs = Legs(self)
+
+    @property
+    def yaw(self) -> float:
+        """Heading [rad]: the trunk's x axis in the world's horizontal plane."""
+        return float(self.buf[ST_YAW])
+
+    @yaw.setter
+    def yaw(self, value: float) -> None:
+        self.buf[ST_YAW] = value
+
+    @property
+    def height_m(self) -> float:
+        """Trunk height above the ground [m]."""
+        return float(self.buf[ST_HEIGHT])
+
+    @height_m.setter
+    def height_m(self, value: float) -> None:
+        self.buf[ST_HEIGHT] = value
 
 
 class GroundTruthEstimator:
@@ -317,17 +405,14 @@ class GroundTruthEstimator:
         self._kin = body.kinematics
         # views of the readings (their buffers never move), kept to skip the lookups per step
         self._qpos, self._qvel = data.qpos, data.qvel
+        self._buf = self.state.buf
 
     def reset(self) -> None:
         pass
 
     def update(self, contact, forces=None) -> BaseState:
-        st, qpos = self.state, self._qpos
-        st.yaw = _exact_state(qpos, self._qvel, self._kin, st.q, st.qd, st.omega_body,
-                              st.twist_world, st.rot, st.foot_body, st.jac, st.foot_world,
-                              st.heading_from_body)
-        st.height_m = float(qpos[IZ])
-        return st
+        exact_state(self._qpos, self._qvel, self._kin, self._buf)
+        return self.state
 
 
 class KalmanEstimator:
@@ -369,18 +454,23 @@ class KalmanEstimator:
         self.gravity = float(gravity)
         acc = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "imu_acc")
         gyro = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "imu_gyro")
-        self._adr = np.array([model.sensor_adr[acc], model.sensor_adr[gyro]], dtype=np.int64)
+        self._buf = self.state.buf
+        kb = self._kbuf = np.zeros(KB_SIZE)
+        kb[KB_ACC_ADR], kb[KB_GYRO_ADR] = model.sensor_adr[acc], model.sensor_adr[gyro]
+        kb[KB_NOISE_SCALE] = self.noise_scale
         site = int(model.sensor_objid[acc])
         trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
         if int(model.site_bodyid[site]) != trunk:
             raise ConfigError("the kalman estimator needs the IMU site on the trunk body")
         # the IMU site's pose in the trunk frame
-        self.imu_offset = np.array(model.site_pos[site], dtype=float)
-        self.imu_rot = np.zeros(9)
-        mujoco.mju_quat2Mat(self.imu_rot, np.array(model.site_quat[site], dtype=float))
-        self.imu_rot = self.imu_rot.reshape(3, 3)
-        self.filter_v = np.zeros(3)
-        self._kf = np.zeros(KF_SIZE)
+        self.imu_offset = kb[KB_IMU_OFFSET:KB_IMU_OFFSET + 3]
+        self.imu_offset[:] = model.site_pos[site]
+        imu_rot = np.zeros(9)
+        mujoco.mju_quat2Mat(imu_rot, np.array(model.site_quat[site], dtype=float))
+        self.imu_rot = kb[KB_IMU_ROT:KB_IMU_ROT + 9].reshape(3, 3)
+        self.imu_rot[:] = imu_rot.reshape(3, 3)
+        self.filter_v = kb[KB_FILTER_V:KB_FILTER_V + 3]
+        self._kf = kb[KB_KF:KB_KF + KF_SIZE]
         self.foot_compliance = float(foot_compliance)
         if not 0.0 <= sensor_lag <= 1.0:
             raise ConfigError(f"sensor_lag must be a fraction of a step in [0, 1], got "
@@ -394,10 +484,10 @@ class KalmanEstimator:
             self.accel_variance, self.accel_variance, self.odometry_variance, self.dt,
             self.gravity, self._foot_radius, self.foot_compliance, self.sensor_lag)
         self._no_forces = np.zeros(12)
-        self._prev_gyro = np.zeros(3)
-        self._prev_acc = np.zeros(3)
         self.average = MovingAverage(3, window)
-        self._quat = np.zeros(4)
+        # a one-step average is the filter's output itself, copied by the kernel
+        kb[KB_WINDOW] = self.average.window
+        self._average = None if self.average.window == 1 else self.average
         self._noise = np.zeros(33 if self.noise_scale > 0 else 0)
 
     @property
@@ -412,18 +502,13 @@ class KalmanEstimator:
     def update(self, contact, forces=None) -> BaseState:
         """This step's state; ``forces`` (12,) [N]: the last stance forces on the feet (world),
         for the feet's sinking (None: no sinking)."""
-        st, noise, kf = self.state, self._noise, self._kf
+        noise = self._noise
         if forces is None:
             forces = self._no_forces
         if noise.shape[0]:
-            self.rng.standard_normal(out=noise)
-            noise *= self.noise_scale
-        st.yaw = _kalman_state(self._qpos, self._qvel, self._sensordata, self._adr, self._kin,
-                               noise, contact, forces, st.q, st.qd, st.omega_body,
-                               st.twist_world, st.rot, st.foot_body, st.jac, st.foot_world,
-                               st.heading_from_body, self._quat, kf, self.filter_v,
-                               self.imu_offset, self.imu_rot, self._prev_gyro, self._prev_acc,
-                               st.accel_world)
-        st.v_world[:] = self.average.push(self.filter_v)
-        st.height_m = float(kf[KF_HEIGHT]) if kf[KF_HAVE_HEIGHT] else float(self._qpos[IZ])
-        return st
+            self.rng.standard_normal(out=noise)  # scaled in the kernel
+        kalman_state(self._qpos, self._qvel, self._sensordata, self._kin, noise, contact, forces,
+                     self._buf, self._kbuf)
+        if self._average is not None:
+            self.state.v_world[:] = self._average.push(self.filter_v)
+        return self.state

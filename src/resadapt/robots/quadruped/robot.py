@@ -69,6 +69,18 @@ def actuate(tau_cmd, limits, out_cmd, out_tau, out_ctrl):
         out_ctrl[i] = v
 
 
+# The robot's actuation buffer: the motors' limits, the command as issued and the torque
+# applied (12 each), so that :func:`actuate_at` takes them as one argument (see ``packed.py``).
+A_LIMITS, A_CMD, A_TAU = 0, 12, 24
+
+
+@njit(cache=True)
+def actuate_at(tau_cmd, act, out_ctrl):
+    """:func:`actuate` with the limits and outputs in the actuation buffer ``act``."""
+    actuate(tau_cmd, act[A_LIMITS:A_LIMITS + 12], act[A_CMD:A_CMD + 12], act[A_TAU:A_TAU + 12],
+            out_ctrl)
+
+
 def payload_mass_at(config: QuadrupedConfig, t_s: float) -> float:
     """Payload mass [kg] at time ``t_s``: schedule if given, else mass + rate t."""
     p = config.payload
@@ -157,8 +169,12 @@ class QuadrupedRobot(SampleAccounting):
             self.estimator = GroundTruthEstimator(m, sensed, body)
         state = self.estimator.update(self.controller.gait.in_stance)
         self.controller.reset_swing_starts(state)
-        self.tau_cmd = np.zeros(12)
-        self.tau = np.zeros(12)
+        self._act = np.zeros(36)  # A_*
+        self._act[A_LIMITS:A_LIMITS + 12] = self.torque_limits
+        self.torque_limits = self._act[A_LIMITS:A_LIMITS + 12]
+        self.tau_cmd = self._act[A_CMD:A_CMD + 12]
+        self.tau = self._act[A_TAU:A_TAU + 12]
+        self._contact, self._forces = self.controller.gait.in_stance, self.controller.qp.forces
         # the motors' inputs (a view: MjData never moves them), or the command sent to them
         self._ctrl = self.data.ctrl if self.latency is None else np.zeros(m.nu)
         self._rec = self._empty_record()
@@ -220,6 +236,7 @@ class QuadrupedRobot(SampleAccounting):
 
         ctrl = self.controller
         learning = ctrl if self.residual is not None else None
+        ctrl.phase_by_phase = True  # one call per phase, so that each can be timed
         profile_robot(self, [
             (self.latency, "read", "estimation"),
             (self.sensors, "read", "estimation"),
@@ -229,8 +246,8 @@ class QuadrupedRobot(SampleAccounting):
             (learning, "_measure_accel", "estimation"),
             (learning, "_learn_and_correct", "learner"),
             (self.residual, "hold", "learner"),
-            (ctrl.qp, "build", "qp_build"),
-            (ctrl.qp, "solve", "qp_solve"),  # exclusive of its build
+            (ctrl.qp, "build_at", "qp_build"),
+            (ctrl.qp, "solve_at", "qp_solve"),  # exclusive of its build
             (ctrl, "_legs", "legs"),
         ])
 
@@ -247,15 +264,16 @@ class QuadrupedRobot(SampleAccounting):
 
     # -- loop ----------------------------------------------------------------------------
     def control(self) -> None:
-        ctrl = self.controller
-        src = self.data if self.latency is None else self.latency.read(self.data)
-        fresh = True if self.sensors is None else self.sensors.read(src)
-        state = self.estimator.update(ctrl.gait.in_stance, ctrl.qp.forces)
-        self._state = state
-        tau = ctrl.compute(self.data.time, state, fresh)
-        actuate(tau, self.torque_limits, self.tau_cmd, self.tau, self._ctrl)
-        if self.latency is not None:
-            self.latency.issue(self._ctrl, self.data)
+        latency, sensors = self.latency, self.sensors
+        fresh = True
+        if latency is not None or sensors is not None:
+            src = self.data if latency is None else latency.read(self.data)
+            if sensors is not None:
+                fresh = sensors.read(src)
+        state = self._state = self.estimator.update(self._contact, self._forces)
+        actuate_at(self.controller.compute(self.data.time, state, fresh), self._act, self._ctrl)
+        if latency is not None:
+            latency.issue(self._ctrl, self.data)
 
     def advance(self) -> None:
         mass = payload_mass_at(self.config, self.data.time)

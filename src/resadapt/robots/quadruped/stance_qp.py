@@ -34,6 +34,9 @@ from numba import njit
 from resadapt.control.qp import InPlaceQP, InPlaceQPBuilder, QPResult, QuadraticProgram
 from resadapt.errors import ConfigError, ShapeError
 
+from .estimator import state_views
+from .packed import offsets
+
 _INF = np.inf  # an absent bound
 
 
@@ -135,6 +138,25 @@ def fill_stance_qp(a, b, r_world, contact, pdd_des, jac, rot, q_weight, r_weight
         fill_torque_rows(jac, rot, contact, torque_limit, out_a, out_bu, out_bl, 16, 28)
 
 
+# StanceForceQP's buffer (see :mod:`.packed`): the grasp map G (6, 12) and M = a G (6, 12) of
+# the last build, the forces (12, DAQP's solution), the cost weights Q (6), the joint-torque
+# limits (12), then R, fz_min, fz_max and whether the torque rows are on (1.0 / 0.0).
+(Q_G, Q_M, Q_FORCES, Q_WEIGHT, Q_TORQUE_LIMIT, Q_R_WEIGHT, Q_FZ_MIN, Q_FZ_MAX, Q_LIMITS_TORQUE,
+ Q_SIZE) = offsets(72, 72, 12, 6, 12, 1, 1, 1, 1)
+
+
+@njit(cache=True)
+def fill_stance_qp_at(a, b, state, contact, pdd_des, qbuf, out_h, out_g, out_a, out_bu, out_bl):
+    """:func:`fill_stance_qp` at a :class:`~.estimator.BaseState` buffer ``state`` (foot
+    vectors, Jacobians, rotation) with the settings and outputs of the QP's buffer ``qbuf``."""
+    rot, _, _, _, _, _, _, foot_world, jac, _ = state_views(state)
+    fill_stance_qp(a, b, foot_world, contact, pdd_des, jac, rot, qbuf[Q_WEIGHT:Q_WEIGHT + 6],
+                   qbuf[Q_R_WEIGHT], qbuf[Q_FZ_MIN], qbuf[Q_FZ_MAX],
+                   qbuf[Q_TORQUE_LIMIT:Q_TORQUE_LIMIT + 12], qbuf[Q_LIMITS_TORQUE] != 0.0,
+                   qbuf[Q_G:Q_G + 72].reshape((6, 12)), qbuf[Q_M:Q_M + 72].reshape((6, 12)), out_h,
+                   out_g, out_a, out_bu, out_bl)
+
+
 def friction_rows(mu: float) -> np.ndarray:
     """A (16, 12) with A f <= 0 the friction pyramid: +-f_x - mu f_z <= 0, +-f_y - mu f_z <= 0."""
     a = np.zeros((16, 12))
@@ -160,22 +182,29 @@ class StanceForceQP(InPlaceQPBuilder):
 
     def __init__(self, q_weight, r_weight: float, mu: float, fz_min: float, fz_max: float,
                  fallback_weight_n: float, torque_limit=np.inf):
-        self.q_weight = np.ascontiguousarray(q_weight, dtype=float)
+        buf = self.buf = np.zeros(Q_SIZE)  # see Q_*
+        self.q_weight = buf[Q_WEIGHT:Q_WEIGHT + 6]
+        self.q_weight[:] = np.ascontiguousarray(q_weight, dtype=float)
         self.r_weight = float(r_weight)
         self.mu = float(mu)
         self.fz_min, self.fz_max = float(fz_min), float(fz_max)
         self.fallback_weight_n = float(fallback_weight_n)
-        self.torque_limit = np.broadcast_to(np.asarray(torque_limit, dtype=float), (12,)).copy()
+        self.torque_limit = buf[Q_TORQUE_LIMIT:Q_TORQUE_LIMIT + 12]
+        self.torque_limit[:] = np.broadcast_to(np.asarray(torque_limit, dtype=float), (12,))
         self.limits_torque = bool(np.isfinite(self.torque_limit).all())
         if np.isfinite(self.torque_limit).any() and not self.limits_torque:
             raise ConfigError("the stance QP's torque limits must be all finite or all inf")
+        buf[Q_R_WEIGHT], buf[Q_FZ_MIN], buf[Q_FZ_MAX] = self.r_weight, self.fz_min, self.fz_max
+        buf[Q_LIMITS_TORQUE] = float(self.limits_torque)
         n_rows = 16 + (12 if self.limits_torque else 0)
-        self.forces = np.zeros(12)
+        self.forces = buf[Q_FORCES:Q_FORCES + 12]
         self._qp = InPlaceQP(12, n_rows, solution=self.forces)  # DAQP writes the forces
         self._qp.A[:16] = friction_rows(mu)
-        self.G = np.zeros((6, 12))
-        self.M = np.zeros((6, 12))
+        self.G = buf[Q_G:Q_G + 72].reshape(6, 12)
+        self.M = buf[Q_M:Q_M + 72].reshape(6, 12)
         self._no_jac, self._no_rot = np.zeros((4, 3, 3)), np.eye(3)  # unused placeholders
+        qp = self._qp
+        self._outputs = (qp.H, qp.g, qp.A, qp.bupper, qp.blower)
 
     def build(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QuadraticProgram:
         """The QP at this state, built in place (``problem``)."""
@@ -192,6 +221,19 @@ class StanceForceQP(InPlaceQPBuilder):
     def solve(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QPResult:
         """Build and solve; on failure ``forces`` holds the fallback (weight over stance feet)."""
         self.build(a, b, r_world, contact, pdd_des, jac, rot)
+        return self._solve_built(contact)
+
+    def build_at(self, a, b, state, contact, pdd_des) -> None:
+        """:meth:`build` at the feet, Jacobians and rotation of ``state`` (a
+        :class:`~.estimator.BaseState`), in one compiled call on the state's buffer."""
+        fill_stance_qp_at(a, b, state.buf, contact, pdd_des, self.buf, *self._outputs)
+
+    def solve_at(self, a, b, state, contact, pdd_des) -> QPResult:
+        """:meth:`solve` at ``state`` (see :meth:`build_at`): the control step's call."""
+        self.build_at(a, b, state, contact, pdd_des)
+        return self._solve_built(contact)
+
+    def _solve_built(self, contact) -> QPResult:
         result = self._qp.solve()
         if not result.found:
             self.fallback(contact)

@@ -1,0 +1,64 @@
+"""The fused control step (packed buffers, few compiled calls) against the phase-by-phase one.
+
+The unprofiled step runs the gait, nominal model and desired accelerations in one compiled call
+on packed buffers; profiling runs them one call each. Both must give the same run, bit for
+bit, whatever the controller and estimator.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from resadapt.config import apply_overrides
+from resadapt.control.gait import PeriodicGait
+from resadapt.robots.quadruped import SPEC
+from resadapt.robots.quadruped.estimator import BaseState
+from resadapt.sim.loop import run_loop
+
+
+def _series(controller, overrides, phase_by_phase, duration=0.6):
+    config = apply_overrides(SPEC.default_config(), overrides)
+    robot = SPEC.build(config, controller, 3)
+    robot.controller.phase_by_phase = phase_by_phase
+    return run_loop(robot, duration).series
+
+
+@pytest.mark.parametrize("controller, overrides", [
+    ("residual", {"payload.mass": "12"}),
+    ("residual", {"estimator": "kalman", "payload.mass": "6"}),
+    ("l1", {"payload.mass": "6"}),
+])
+def test_fused_step_equals_the_phase_by_phase_step(controller, overrides):
+    fused = _series(controller, overrides, False)
+    phased = _series(controller, overrides, True)
+    assert fused.keys() == phased.keys()
+    for key in fused:
+        np.testing.assert_array_equal(fused[key], phased[key], err_msg=key)
+    # the run did something: the legs swung (lift-offs latched) and the feet pushed
+    assert np.ptp(fused["contact"], axis=0).min() == 1.0
+    assert np.abs(fused["foot_force"]).max() > 10.0
+
+
+def test_state_arrays_are_views_of_one_buffer():
+    state = BaseState()
+    state.buf[:] = np.arange(state.buf.size)
+    assert state.rot[2, 2] == 8.0  # the first block
+    assert state.legs.FL.jac.base is not None
+    state.legs.FL.q[:] = -1.0
+    assert np.count_nonzero(state.buf == -1.0) == 3
+    state.yaw, state.height_m = 0.5, 0.25
+    assert (state.yaw, state.height_m) == (0.5, 0.25)
+    assert np.isin([0.5, 0.25], state.buf).all()
+
+
+def test_gait_arrays_are_views_of_its_two_buffers():
+    gait = PeriodicGait.trot(0.5, 0.6)
+    assert gait.update(0.0) is False  # the first update latches nothing
+    assert gait.in_stance.all()  # t = 0: a four-foot phase
+    assert gait.update(0.31) is True  # FR and RL lift off at 0.3 s
+    assert gait.lift_off.tolist() == [True, False, False, True]
+    assert np.shares_memory(gait.lift_off, gait.flags)
+    np.testing.assert_allclose(gait.phase, gait.times[-4:])
+    gait.reset()
+    assert gait.update(0.31) is False  # after a reset, again no latch at the first update
