@@ -120,28 +120,46 @@ class SpanAcceleration:
         self.n = int(n)
         self.dt = float(dt)
         self._ring = np.zeros((self.n + 1, 4))
-        self._head = 0
-        self._count = 0
-        self.ydd = np.zeros(4)
+        # [head, count, n, n dt, ydd (4)]: one array for the compiled update
+        self._state = np.zeros(_SPAN_YDD + 4)
+        self._state[_SPAN_N] = self.n
+        self._state[_SPAN_SPAN] = self.n * self.dt
+        self.ydd = self._state[_SPAN_YDD:]
 
     def update(self, dy: np.ndarray, fresh: bool = True) -> bool:
         """Take this step's dy; True when ``ydd`` holds a new estimate."""
-        if not fresh or not np.all(np.isfinite(dy)):
-            self._count = 0
-            return False
-        rows = self.n + 1
-        self._head = (self._head + 1) % rows
-        self._ring[self._head] = dy
-        self._count = min(self._count + 1, rows)
-        if self._count < rows:
-            return False
-        oldest = self._ring[(self._head + 1) % rows]
-        np.subtract(dy, oldest, out=self.ydd)
-        self.ydd /= self.n * self.dt
-        return True
+        return span_kernel(dy, fresh, self._ring, self._state)
 
     def restart(self) -> None:
-        self._count = 0
+        self._state[_SPAN_COUNT] = 0.0
+
+
+_SPAN_HEAD, _SPAN_COUNT, _SPAN_N, _SPAN_SPAN, _SPAN_YDD = range(5)
+
+
+@numba.njit(cache=True)
+def span_kernel(dy, fresh, ring, state):
+    """:meth:`SpanAcceleration.update` on its ring buffer and ``state`` (``_SPAN_*``)."""
+    ok = fresh
+    for i in range(dy.shape[0]):
+        if not math.isfinite(dy[i]):
+            ok = False
+    if not ok:
+        state[_SPAN_COUNT] = 0.0
+        return False
+    rows = int(state[_SPAN_N]) + 1
+    head = (int(state[_SPAN_HEAD]) + 1) % rows
+    state[_SPAN_HEAD] = head
+    for i in range(dy.shape[0]):
+        ring[head, i] = dy[i]
+    count = min(int(state[_SPAN_COUNT]) + 1, rows)
+    state[_SPAN_COUNT] = count
+    if count < rows:
+        return False
+    oldest = (head + 1) % rows
+    for i in range(dy.shape[0]):
+        state[_SPAN_YDD + i] = (dy[i] - ring[oldest, i]) / state[_SPAN_SPAN]
+    return True
 
 
 def accel_window(config: BipedConfig) -> int:
@@ -180,44 +198,81 @@ class OutputObserver:
     def __init__(self, hz: float, dt: float = C.CONTROL_PERIOD_S):
         w = 2.0 * math.pi * float(hz)
         self.dt = float(dt)
+        # one array for the compiled update: the gains, dt, ready, then y, dy, d, accel
+        st = self._state = np.zeros(_OBS_ACCEL + 4)
         # (s + w)^3: the correction gains per period
-        self.gain_y = 3.0 * w * self.dt
-        self.gain_dy = 3.0 * w * w * self.dt
-        self.gain_d = w * w * w * self.dt
-        self.y = np.zeros(4)
-        self.dy = np.zeros(4)
-        self.d = np.zeros(4)  # the model's acceleration error [rad/s^2]
-        self.accel = np.zeros(4)  # the model's acceleration over the coming period [rad/s^2]
-        self.ready = False
+        st[_OBS_GAIN_Y] = self.gain_y = 3.0 * w * self.dt
+        st[_OBS_GAIN_DY] = self.gain_dy = 3.0 * w * w * self.dt
+        st[_OBS_GAIN_D] = self.gain_d = w * w * w * self.dt
+        st[_OBS_DT] = self.dt
+        self.y = st[_OBS_Y:_OBS_DY]
+        self.dy = st[_OBS_DY:_OBS_D]
+        self.d = st[_OBS_D:_OBS_ACCEL]  # the model's acceleration error [rad/s^2]
+        self.accel = st[_OBS_ACCEL:]  # the model's acceleration over the coming period [rad/s^2]
+
+    @property
+    def ready(self) -> bool:
+        """Started from a reading (False until the first, and after :meth:`restart`)."""
+        return bool(self._state[_OBS_READY])
 
     def restart(self) -> None:
         """Start again from the next reading (a touchdown redefines the outputs)."""
-        self.ready = False
+        self._state[_OBS_READY] = 0.0
 
     def update(self, y: np.ndarray, dy_measured: np.ndarray, fresh: bool) -> np.ndarray:
         """This period's dy estimate, from the reading's y (and, to start, its dy)."""
-        if not self.ready:
-            if fresh and np.all(np.isfinite(y)) and np.all(np.isfinite(dy_measured)):
-                self.y[:] = y
-                self.dy[:] = dy_measured
-                self.d[:] = 0.0
-                self.ready = True
-                return self.dy
-            return dy_measured
-        dt, acc = self.dt, self.accel + self.d
-        self.y += dt * self.dy + 0.5 * dt * dt * acc
-        self.dy += dt * acc
-        if fresh and np.all(np.isfinite(y)):
-            r = y - self.y
-            self.y += self.gain_y * r
-            self.dy += self.gain_dy * r
-            self.d += self.gain_d * r
-        return self.dy
+        return self.dy if observer_kernel(y, dy_measured, fresh, self._state) else dy_measured
+
+    def update_in_place(self, y: np.ndarray, dy: np.ndarray, fresh: bool) -> None:
+        """:meth:`update` written over the measured ``dy`` itself."""
+        if observer_kernel(y, dy, fresh, self._state):
+            dy[:] = self.dy
 
     def hold(self, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> None:
         """The model and input the QP chose this period: the next prediction's acceleration."""
         np.dot(a, u, out=self.accel)
         self.accel += b
+
+
+(_OBS_GAIN_Y, _OBS_GAIN_DY, _OBS_GAIN_D, _OBS_DT, _OBS_READY, _OBS_Y, _OBS_DY, _OBS_D,
+ _OBS_ACCEL) = (0, 1, 2, 3, 4, 5, 9, 13, 17)
+
+
+@numba.njit(cache=True)
+def _all_finite(x):
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def observer_kernel(y, dy_measured, fresh, st):
+    """:meth:`OutputObserver.update` on its ``state`` (``_OBS_*``); True when the estimate is
+    the observer's dy, False when it is ``dy_measured`` (not started yet)."""
+    n = y.shape[0]
+    if st[_OBS_READY] == 0.0:
+        if fresh and _all_finite(y) and _all_finite(dy_measured):
+            for i in range(n):
+                st[_OBS_Y + i] = y[i]
+                st[_OBS_DY + i] = dy_measured[i]
+                st[_OBS_D + i] = 0.0
+            st[_OBS_READY] = 1.0
+            return True
+        return False
+    dt = st[_OBS_DT]
+    half_dt2 = 0.5 * dt * dt
+    for i in range(n):
+        acc = st[_OBS_ACCEL + i] + st[_OBS_D + i]
+        st[_OBS_Y + i] += dt * st[_OBS_DY + i] + half_dt2 * acc
+        st[_OBS_DY + i] += dt * acc
+    if fresh and _all_finite(y):
+        for i in range(n):
+            r = y[i] - st[_OBS_Y + i]
+            st[_OBS_Y + i] += st[_OBS_GAIN_Y] * r
+            st[_OBS_DY + i] += st[_OBS_GAIN_DY] * r
+            st[_OBS_D + i] += st[_OBS_GAIN_D] * r
+    return True
 
 
 def velocity_observer_hz(config: BipedConfig) -> float:
@@ -362,7 +417,7 @@ class BipedController:
         qp = self.qp
         observer = self.observer
         if observer is not None:  # the learner and l1 above used the measured dy
-            out.dy[:] = observer.update(out.y, out.dy, fresh)
+            observer.update_in_place(out.y, out.dy, fresh)
         result = qp.solve(out.eta, a, b)
         if result.found:
             self.slack = take_input(result.x, stance, self.u, qp.u_prev, self.torque)

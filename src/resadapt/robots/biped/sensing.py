@@ -31,6 +31,9 @@ run's seed (same seed, same readings), apart from the fault stream.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 from resadapt.robots.biped import constants as C
@@ -49,6 +52,36 @@ NOISE_STREAM = 0x5E5
 JOINTS = slice(C.IPITCH + 1, C.NQ)  # the four actuated joints in qpos / qvel
 
 
+# layout of EncoderImuNoise's state (one array for the compiled read)
+_N_SCALE, _N_DT, _N_DECAY, _N_PITCH, _N_ANGLE, _N_LAST, _N_SIZE = 0, 1, 2, 3, 4, 8, 12
+
+
+@numba.njit(cache=True)
+def noise_kernel(qpos_in, qvel_in, qpos, qvel, z, st):
+    """:meth:`EncoderImuNoise.read` after the draw ``z`` (6 standard normals): ``qpos``,
+    ``qvel`` become the inputs plus this reading's noise; ``st`` (``_N_*``) carries the
+    encoder errors and the attitude error from reading to reading."""
+    for i in range(qpos.shape[0]):
+        qpos[i] = qpos_in[i]
+    for i in range(qvel.shape[0]):
+        qvel[i] = qvel_in[i]
+    s = st[_N_SCALE]
+    angle = s * JOINT_ANGLE_NOISE_RAD
+    for k in range(4):
+        st[_N_LAST + k] = st[_N_ANGLE + k]
+        st[_N_ANGLE + k] = z[k] * angle
+    first = C.IPITCH + 1
+    for k in range(4):
+        qpos[first + k] += st[_N_ANGLE + k]
+    for k in range(4):
+        qvel[first + k] += (st[_N_ANGLE + k] - st[_N_LAST + k]) / st[_N_DT]
+    phi = st[_N_DECAY]
+    st[_N_PITCH] = (phi * st[_N_PITCH]
+                    + math.sqrt(1.0 - phi * phi) * s * PITCH_NOISE_RAD * z[4])
+    qpos[C.IPITCH] += st[_N_PITCH]
+    qvel[C.IPITCH] += s * PITCH_RATE_NOISE_RADPS * z[5]
+
+
 class EncoderImuNoise:
     """A noisy copy of a reading (``read``); ``reading`` has ``qpos``, ``qvel``, ``time``."""
 
@@ -59,27 +92,24 @@ class EncoderImuNoise:
         self.rng = np.random.default_rng([int(seed), NOISE_STREAM])
         self.reading = SensorSnapshot(data, fields)
         self._draw = np.zeros(6)
-        self._angle_noise = np.zeros(4)  # this reading's encoder errors [rad]
-        self._last_angle_noise = np.zeros(4)
+        st = self._state = np.zeros(_N_SIZE)
+        st[_N_SCALE], st[_N_DT] = self.scale, self.dt
+        self._angle_noise = st[_N_ANGLE:_N_LAST]  # this reading's encoder errors [rad]
+        self._last_angle_noise = st[_N_LAST:_N_SIZE]
         # the attitude error: AR(1) with the stationary std; starts from a stationary draw
-        self._pitch_decay = float(np.exp(-self.dt / PITCH_ERROR_TIME_CONSTANT_S))
-        self._pitch_error = self.scale * PITCH_NOISE_RAD * float(self.rng.standard_normal())
+        st[_N_DECAY] = float(np.exp(-self.dt / PITCH_ERROR_TIME_CONSTANT_S))
+        st[_N_PITCH] = self.scale * PITCH_NOISE_RAD * float(self.rng.standard_normal())
+        self._data = data
+        self._data_qpos, self._data_qvel = data.qpos, data.qvel  # MjData makes new views
 
     def read(self, src) -> SensorSnapshot:
         """``src``'s qpos and qvel with the noise of one reading added."""
-        r, s = self.reading, self.scale
-        r.qpos[:] = src.qpos
-        r.qvel[:] = src.qvel
+        r = self.reading
+        if src is self._data:
+            qpos, qvel = self._data_qpos, self._data_qvel
+        else:
+            qpos, qvel = src.qpos, src.qvel
         r.time = src.time
-        z = self.rng.standard_normal(out=self._draw)
-        n = self._angle_noise
-        self._last_angle_noise[:] = n
-        np.multiply(z[:4], s * JOINT_ANGLE_NOISE_RAD, out=n)
-        r.qpos[JOINTS] += n
-        r.qvel[JOINTS] += (n - self._last_angle_noise) / self.dt
-        phi = self._pitch_decay
-        self._pitch_error = (phi * self._pitch_error
-                             + np.sqrt(1.0 - phi * phi) * s * PITCH_NOISE_RAD * z[4])
-        r.qpos[C.IPITCH] += self._pitch_error
-        r.qvel[C.IPITCH] += s * PITCH_RATE_NOISE_RADPS * z[5]
+        noise_kernel(qpos, qvel, r.qpos, r.qvel, self.rng.standard_normal(out=self._draw),
+                     self._state)
         return r
