@@ -78,3 +78,26 @@ def test_unfused_step_gives_the_same_run(controller):
     assert a.series.keys() == b.series.keys()
     for key in a.series:
         np.testing.assert_array_equal(a.series[key], b.series[key], err_msg=key)
+
+
+def test_controller_model_without_geoms_has_the_full_models_dynamics():
+    """The controller's model drops the geoms, sites and light: the same inertias, and the
+    same a_bar, b_bar bit for bit as the contact-free model with them (oracle's scales too)."""
+    from resadapt.robots.biped.model import PlantParameters, build_controller_model, build_model
+
+    for params in (PlantParameters(), PlantParameters(body_scale=(4.0, 1.0, 1.0, 1.0, 1.0),
+                                                      input_scale=0.8)):
+        lean, full = build_controller_model(params), build_model(params, contact=False)
+        assert lean.ngeom == lean.nsite == 0 and full.ngeom > 0
+        for field in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_pos",
+                      "actuator_gear"):
+            np.testing.assert_array_equal(getattr(lean, field), getattr(full, field))
+        a, b = NominalDynamics(lean), NominalDynamics(full, fused=False)
+        rng = np.random.default_rng(1)
+        for k in range(50):
+            q, qd = rng.normal(size=7), 3.0 * rng.normal(size=7)
+            jac_y, jy_dqd = rng.normal(size=(4, 7)), rng.normal(size=4)
+            mine = [x.copy() for x in a.terms(q, qd, k % 2, jac_y, jy_dqd)]
+            theirs = b.terms_bindings(q, qd, k % 2, jac_y, jy_dqd)
+            for x, y in zip(mine, theirs):
+                np.testing.assert_array_equal(x, y)

@@ -61,7 +61,7 @@ from resadapt.robots.biped.gait import (
     load_gait,
     outputs_ws_kernel,
 )
-from resadapt.robots.biped.model import PlantParameters, build_model
+from resadapt.robots.biped.model import PlantParameters, build_controller_model
 from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.robots.biped.speed import OverspeedLimiter
 from resadapt.robots.biped.stance_residual import WindowRestore
@@ -309,7 +309,7 @@ class BipedController:
         self.outputs = VirtualConstraints(gait, self.speed.alpha, C.CONTROL_PERIOD_S,
                                           config.accel_cutoff_hz)
         # the controller's model: the nominal parameters, or (oracle) the plant's own
-        self.nominal = NominalDynamics(build_model(model or PlantParameters(), contact=False))
+        self.nominal = NominalDynamics(build_controller_model(model or PlantParameters()))
         cc = config.clf
         clf = RESCLF.design(4, cc.eps, rate_scale=cc.rate_scale)
         self.qp = ClfQp(clf, config.torque_limit, cc.slack_weight, cc.solver, cc.torque_weight,

@@ -123,3 +123,14 @@ def rabbit_xml(params: PlantParameters | None = None, contact: bool = True) -> s
 
 def build_model(params: PlantParameters | None = None, contact: bool = True) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(rabbit_xml(params, contact))
+
+
+def build_controller_model(params: PlantParameters | None = None) -> mujoco.MjModel:
+    """The controller's model of RABBIT: :func:`build_model` without contact, and without the
+    geoms, sites and light, which only collide and render. Every body's inertia is its
+    ``<inertial>`` element, so the masses, M and h are those of the full model bit for bit
+    (tested); its kinematics has 6 bodies to place instead of 6 bodies, 8 geoms and 3 sites."""
+    spec = mujoco.MjSpec.from_string(rabbit_xml(params, contact=False))
+    for element in (*spec.geoms, *spec.sites, *spec.lights):
+        spec.delete(element)
+    return spec.compile()
