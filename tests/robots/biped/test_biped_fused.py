@@ -99,5 +99,5 @@ def test_controller_model_without_geoms_has_the_full_models_dynamics():
             jac_y, jy_dqd = rng.normal(size=(4, 7)), rng.normal(size=4)
             mine = [x.copy() for x in a.terms(q, qd, k % 2, jac_y, jy_dqd)]
             theirs = b.terms_bindings(q, qd, k % 2, jac_y, jy_dqd)
-            for x, y in zip(mine, theirs):
+            for x, y in zip(mine, theirs, strict=True):
                 np.testing.assert_array_equal(x, y)
