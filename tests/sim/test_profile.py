@@ -53,14 +53,44 @@ def test_exclusive_times_add_up_to_the_step():
     for _ in range(5):
         assert toy.control() == 42
     samples = profiler.samples_us()
-    assert profiler.n_steps == 5 and set(samples) == {"inner", "outer", "other", "control"}
+    assert profiler.n_steps == 5 and set(samples) == {"inner", "outer", "other", "profiler",
+                                                       "control"}
     # exclusive times: inner's 2 ms are not charged to outer again
     np.testing.assert_allclose(samples["inner"], 2000.0)
     np.testing.assert_allclose(samples["outer"], 1000.0)
     np.testing.assert_allclose(samples["other"], 500.0)
     np.testing.assert_allclose(samples["control"], 3500.0)
+    np.testing.assert_allclose(samples["profiler"], 0.0)
     other = Toy()
     assert "control" not in other.__dict__  # other instances untouched
+
+
+class TickingClock(FakeClock):
+    """Every reading costs 1 us: the timers' own work shows up, as on a real machine."""
+
+    def __call__(self) -> float:
+        self.now += 1e-6
+        return self.now
+
+
+def test_the_timers_own_cost_is_not_charged_to_the_enclosing_phase():
+    toy = Toy(TickingClock())
+    profiler = StepProfiler(clock=toy.clock)
+    profiler.wrap(toy.parts, "inner", "inner")
+    profiler.wrap(toy.parts, "outer", "outer")
+    profiler.attach(toy)
+    toy.control()
+    samples = profiler.samples_us()
+    # each phase: its work, the clock reading that closes its own interval and, of the four
+    # readings of a wrapper it calls, the first (nothing can be read before it); the other
+    # readings are the profiler's
+    np.testing.assert_allclose(samples["inner"], 2001.0)
+    np.testing.assert_allclose(samples["outer"], 1002.0)
+    np.testing.assert_allclose(samples["other"], 502.0)
+    total = sum(samples[k] for k in ("inner", "outer", "other", "profiler"))
+    # in no phase: the step's closing reading and the first of the outermost wrapper
+    np.testing.assert_allclose(total, samples["control"] - 2.0)
+    assert samples["profiler"] > 0.0
 
 
 def test_quadruped_and_arm_report_a_breakdown_when_asked():

@@ -12,8 +12,9 @@ controller built them. Two ways in:
 - :func:`solve_qp` solves any :class:`QuadraticProgram` (a fresh result each call);
 - :class:`InPlaceQP` holds a fixed-size QP in DAQP's own stacked form: a controller refills its
   arrays every step and :meth:`InPlaceQP.solve` hands them to DAQP's C solver as they are
-  (``daqp_quadprog`` through ctypes, on structs that point at the arrays: no conversion and no
-  allocation per call), returning the same result object every time.
+  (``daqp_quadprog``, found in the extension module by ctypes and called from compiled code, on
+  structs that point at the arrays: no conversion and no allocation per call), returning the
+  same result object every time.
 
 Solved with DAQP (dual active set, the fastest for our 4-20 variable problems; see
 ``resadapt bench``) or quadprog. A failed or infeasible solve returns ``found=False``;
@@ -30,7 +31,9 @@ from dataclasses import dataclass, fields, replace
 
 import daqp
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from resadapt.errors import ShapeError, UnknownChoiceError
 
@@ -195,8 +198,43 @@ def _c_api():
     return _C_API[0]
 
 
+@intrinsic
+def _call_c3(typingctx, function, first, second, third):
+    """``function(first, second, third)``: a C function ``void f(void*, void*, void*)`` at the
+    address ``function``, called with three addresses (all uint64)."""
+    sig = types.void(types.uint64, types.uint64, types.uint64, types.uint64)
+
+    def codegen(context, builder, signature, args):
+        pointer = ir.IntType(8).as_pointer()
+        fn_type = ir.FunctionType(ir.VoidType(), [pointer, pointer, pointer])
+        fn = builder.inttoptr(args[0], fn_type.as_pointer())
+        builder.call(fn, [builder.inttoptr(a, pointer) for a in args[1:]])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_EXITFLAG_WORD = _Result.exitflag.offset // 4  # int32 words into the result struct
+_ITER_WORD = _Result.iter.offset // 4
+
+
+@njit(cache=True)
+def _daqp_call(addresses, result_words, x):
+    """``daqp_quadprog(result, problem, settings)`` (the four addresses in ``addresses``), then
+    (exit flag, iterations, x finite): what :func:`daqp_found` decides, summed in the same
+    order, so the same answers are accepted."""
+    _call_c3(addresses[0], addresses[1], addresses[2], addresses[3])
+    total = 0.0
+    for i in range(x.shape[0]):
+        total += x[i]
+    return result_words[_EXITFLAG_WORD], result_words[_ITER_WORD], math.isfinite(total)
+
+
 class _DirectCall:
-    """``daqp_quadprog(result, problem, settings)`` on an :class:`InPlaceQP`'s arrays."""
+    """``daqp_quadprog(result, problem, settings)`` on an :class:`InPlaceQP`'s arrays, made from
+    compiled code: one dispatch of three arrays instead of a ctypes call converting three
+    arguments, and the acceptance test on x in the same call. The result struct lives in a
+    numpy buffer so that the compiled call reads its exit flag and iteration count."""
 
     def __init__(self, api, H, g, A, bupper, blower, sense, x, lam):
         quadprog, settings = api
@@ -206,12 +244,20 @@ class _DirectCall:
                                 bupper.ctypes.data if m else None,
                                 blower.ctypes.data if m else None,
                                 sense.ctypes.data if m else None, None, 0, 0)
-        self.result = _Result()
+        words = -(-ctypes.sizeof(_Result) // 8)
+        self.memory = np.zeros(words)  # 8-byte aligned, as the struct's doubles need
+        self.result = _Result.from_buffer(self.memory)
         self.result.x = x.ctypes.data
         self.result.lam = lam.ctypes.data if m else None
-        self.args = (ctypes.addressof(self.result), ctypes.addressof(self.problem),
-                     ctypes.addressof(settings))
-        self.solve = quadprog
+        self.result_words = self.memory.view(np.int32)
+        self.addresses = np.array([ctypes.cast(quadprog, ctypes.c_void_p).value,
+                                   ctypes.addressof(self.result), ctypes.addressof(self.problem),
+                                   ctypes.addressof(settings)], dtype=np.uint64)
+        self.x = x
+
+    def __call__(self) -> tuple[int, int, bool]:
+        """Solve; (exit flag, iterations, x finite)."""
+        return _daqp_call(self.addresses, self.result_words, self.x)
 
 
 def _same_as_wrapper(api) -> bool:
@@ -242,9 +288,10 @@ def _same_as_wrapper(api) -> bool:
     for H, g, A, bupper, blower, sense in probes:
         x, lam = np.full(g.shape[0], np.nan), np.zeros(bupper.shape[0])
         call = _DirectCall(api, H, g, A, bupper, blower, sense, x, lam)
-        call.solve(*call.args)
+        flag, iterations, _finite = call()
         ref_x, ref_f, ref_flag, info = _DAQP_SOLVE(H, g, A, bupper, blower, sense)
-        if (call.result.exitflag != ref_flag or call.result.iter != info["iterations"]
+        if (flag != ref_flag or call.result.exitflag != ref_flag
+                or iterations != info["iterations"]
                 or (ref_flag == 1 and not (np.array_equal(x, ref_x)
                                            and call.result.fval == ref_f))):
             return False
@@ -325,16 +372,15 @@ class InPlaceQP:
             return self._solve_wrapper() if self.solver == "daqp" else self._solve_other()
         clock = _clock
         t0 = clock()
-        direct.solve(*direct.args)
+        exitflag, iterations, finite = direct()
         t1 = clock()
-        r, out, x = self.result, direct.result, self._x
+        r = self.result
         r.solve_time_s = t1 - t0
-        exitflag = out.exitflag
-        if daqp_found(x, exitflag):
-            r.found, r.x, r.status = True, x, _daqp_status(exitflag)
+        if finite and (exitflag == 1 or exitflag == 2):  # daqp_found, decided in the call
+            r.found, r.x, r.status = True, self._x, _daqp_status(exitflag)
         else:
             r.found, r.x, r.status = False, None, _refused(exitflag)
-        r.iterations = out.iter
+        r.iterations = iterations
         return r
 
     def _solve_wrapper(self) -> QPResult:

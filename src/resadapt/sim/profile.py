@@ -4,7 +4,10 @@
 other robots in the process are unaffected) by timed wrappers, and the robot's ``control`` by a
 wrapper that closes one step. Times are *exclusive*: a wrapped call made inside another wrapped
 call is charged to its own phase and subtracted from the caller's, so the phases of a step add
-up to the whole ``control`` call, whose unattributed remainder is the phase ``other``.
+up to the whole ``control`` call, whose unattributed remainder is the phase ``other``. The
+wrappers' own bookkeeping between their clock readings is the phase ``profiler`` (what is left
+of their cost, the call into the wrapper and one clock reading, about 0.1 us per timed call,
+stays in the caller's phase and in the timed one).
 
 A robot that was never profiled runs its plain methods: profiling costs nothing until
 :meth:`StepProfiler.attach` is called. Each wrapper adds about 0.2 us to the step it times.
@@ -26,6 +29,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 OTHER = "other"
+PROFILER = "profiler"  # the timers' own work between their clock readings
 TOTAL = "control"
 
 
@@ -50,17 +54,25 @@ class StepProfiler:
 
     def _timed(self, fn: Callable, idx: int) -> Callable:
         clock = self._clock
+        own = self._phase(PROFILER)
 
         def timed(*args, **kwargs):
+            enter = clock()
             outer_inner = self._inner
             self._inner = 0.0
             t0 = clock()
             try:
                 return fn(*args, **kwargs)
             finally:
-                dt = clock() - t0
-                self._acc[idx] += dt - self._inner
-                self._inner = outer_inner + dt
+                t1 = clock()
+                acc = self._acc
+                acc[idx] += (t1 - t0) - self._inner
+                leave = clock()
+                # the wrapper's own work around the timed call is the profiler's, not the
+                # caller's: a nested timer (a QP's build inside its solve) would otherwise
+                # charge it to the enclosing phase
+                acc[own] += (leave - enter) - (t1 - t0)
+                self._inner = outer_inner + (leave - enter)
 
         timed.__wrapped__ = fn  # type: ignore[attr-defined]
         return timed
