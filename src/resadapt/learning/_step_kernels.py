@@ -375,8 +375,79 @@ def jacobi_eigen(c, v, lam, a, t, m, sweeps):
 
 
 @numba.njit(**_OPTS)
+def certainly_definite(c, t, x, m):
+    """Is the symmetric matrix whose lower triangle is ``c`` (flat, as :func:`jacobi_eigen`
+    reads it) positive definite with 1 / trace(C^-1) > ``DEFINITE_RTOL`` trace(C)
+    (``_step_layout``)? Cholesky
+    factor L into ``t``, then trace(C^-1) = |L^-1|_F^2 column by column (``x``: work, m).
+    About a tenth of a Jacobi sweep; False says only "not certain"."""
+    trace = 0.0
+    for i in range(m):
+        trace += c[i * m + i]
+    if not trace > 0.0:
+        return False
+    for j in range(m):
+        dj = c[j * m + j]
+        for k in range(j):
+            dj -= t[j * m + k] * t[j * m + k]
+        if not dj > 0.0:
+            return False
+        dj = math.sqrt(dj)
+        t[j * m + j] = dj
+        for i in range(j + 1, m):
+            acc = c[i * m + j]
+            for k in range(j):
+                acc -= t[i * m + k] * t[j * m + k]
+            t[i * m + j] = acc / dj
+    inv_trace = 0.0
+    for col in range(m):  # L x = e_col, x[i] = 0 above col
+        for i in range(col, m):
+            acc = 1.0 if i == col else 0.0
+            for k in range(col, i):
+                acc -= t[i * m + k] * x[k]
+            x[i] = acc / t[i * m + i]
+            inv_trace += x[i] * x[i]
+    return inv_trace * L.DEFINITE_RTOL * trace < 1.0
+
+
+@numba.njit(**_OPTS)
+def excitation_step(f, s, p, v, lam, a, t, m, behind):
+    """Bring the window scatter's eigendecomposition (``v``, ``lam``) up to date, ``behind``
+    learned samples after it was last: from the identity the first time, else from the last
+    eigenvectors (one sample behind: the scatter moved by two rank-one terms, ``SWEEPS_WARM``
+    sweeps; more: up to ``SWEEPS_COLD``). Sets ``P_EXCITATION``; returns the least eigenvalue.
+    """
+    oc = s[O_C]
+    c = f[oc:oc + m * m]
+    if p[L.P_HAVE_EIG] == 0.0:
+        for i in range(m):
+            for j in range(m):
+                v[i * m + j] = 1.0 if i == j else 0.0
+        jacobi_eigen(c, v, lam, a, t, m, SWEEPS_COLD)
+        p[L.P_HAVE_EIG] = 1.0
+    else:
+        jacobi_eigen(c, v, lam, a, t, m, SWEEPS_WARM if behind <= 1.0 else SWEEPS_COLD)
+    p[L.P_EIG_BEHIND] = 0.0
+    lmin = lam[0]
+    for i in range(1, m):
+        if lam[i] < lmin:
+            lmin = lam[i]
+    p[L.P_EXCITATION] = math.sqrt(max(lmin, 0.0))
+    return lmin
+
+
+@numba.njit(**_OPTS)
+def excitation_now(f, s, p, v, lam, a, t, m):
+    """The excitation as it is now (``P_EXCITATION``), for a reader: the eigendecomposition
+    brought up to date if a learned sample moved the window since it last was."""
+    if p[L.P_EIG_BEHIND] > 0.0:
+        excitation_step(f, s, p, v, lam, a, t, m, p[L.P_EIG_BEHIND])
+    return p[L.P_EXCITATION]
+
+
+@numba.njit(**_OPTS)
 def trust_fit(f, s, p, v, lam, c_eff, g, z, dinv, w_own, b_own, m, r):
-    """The window's excitation, and the step's own fit when the floor or the warm start is on.
+    """The step's own fit when the floor or the warm start is on, and the window's excitation.
 
     Excitation: sigma_min of the window's centred covariates, the square root of the least
     eigenvalue of their scatter C (``p[P_EXCITATION]``; NaN while no fit is in use). Own fit
@@ -393,6 +464,12 @@ def trust_fit(f, s, p, v, lam, c_eff, g, z, dinv, w_own, b_own, m, r):
     When neither changes anything (window past n_min, no direction floored) the own fit is
     the learner's weight and bias, copied. Reads the learner's flat state (f, s), writes the
     step's blocks.
+
+    The eigendecomposition is computed here only when the fit needs it: with a floor, during
+    the warm start, and when a floor of 0 could act (a window not certainly definite: its
+    least eigenvalue may round below 0). Otherwise the window is only marked as moved
+    (``P_EIG_BEHIND``) and :func:`excitation_now` computes the excitation when it is read: a
+    reader that reads it after every step gets the same numbers as computing it here.
     """
     n = s[S_N]
     n_min = s[S_MIN]
@@ -405,6 +482,7 @@ def trust_fit(f, s, p, v, lam, c_eff, g, z, dinv, w_own, b_own, m, r):
     p[L.P_MODEL_READY] = 1.0 if ready else 0.0
     if not ready:
         p[L.P_EXCITATION] = np.nan
+        p[L.P_EIG_BEHIND] = 0.0
         if own:
             for i in range(r * m):
                 w_own[i] = 0.0
@@ -413,27 +491,21 @@ def trust_fit(f, s, p, v, lam, c_eff, g, z, dinv, w_own, b_own, m, r):
         return
     oc = s[O_C]
     c = f[oc:oc + m * m]
-    if p[L.P_HAVE_EIG] == 0.0:
-        for i in range(m):
-            for j in range(m):
-                v[i * m + j] = 1.0 if i == j else 0.0
-        jacobi_eigen(c, v, lam, g, c_eff, m, SWEEPS_COLD)
-        p[L.P_HAVE_EIG] = 1.0
-    else:
-        jacobi_eigen(c, v, lam, g, c_eff, m, SWEEPS_WARM)
-    lmin = lam[0]
-    for i in range(1, m):
-        if lam[i] < lmin:
-            lmin = lam[i]
-    p[L.P_EXCITATION] = math.sqrt(max(lmin, 0.0))
-    if not own:
+    ow, ob = s[O_W], s[O_B]
+    if not own or (p[L.P_FLOOR] == 0.0 and n >= n_min and certainly_definite(c, g, dinv, m)):
+        p[L.P_EIG_BEHIND] += 1.0
+        if own:  # nothing floored: the learner's own fit, unchanged
+            for i in range(r * m):
+                w_own[i] = f[ow + i]
+            for i in range(r):
+                b_own[i] = f[ob + i]
         return
+    lmin = excitation_step(f, s, p, v, lam, g, c_eff, m, p[L.P_EIG_BEHIND] + 1.0)
     ridge = f[F_RIDGE]
     if n < n_min:
         ridge *= n_min / n
     floor = n * p[L.P_FLOOR]
     shrunk = floor > lmin
-    ow, ob = s[O_W], s[O_B]
     if not shrunk and n >= n_min:  # the learner's own fit, unchanged
         for i in range(r * m):
             w_own[i] = f[ow + i]

@@ -37,8 +37,14 @@ from __future__ import annotations
  P_INNOVATION,  # |label - prediction| of this step's sample (NaN: no sample)
  P_GATED, P_SHRUNK,  # counters: samples refused by the test, steps with a floored direction
  P_GATE_NOMINAL,  # 1: while the test refuses samples, the correction is refused too
- P_SIZE) = range(35)
+ P_EIG_BEHIND,  # learned samples since the eigendecomposition was last brought up to date
+ P_SIZE) = range(36)
 CHECK_NONE, CHECK_SYMMETRIC, CHECK_HURWITZ = 0, 1, 2
+# a window scatter C with 1 / trace(C^-1) (a lower bound of its least eigenvalue) above this
+# times trace(C) is positive definite far beyond an eigenvalue solver's round-off (~m eps
+# trace(C)): its least eigenvalue is positive however it is computed, so a floor of 0 cannot
+# act on it
+DEFINITE_RTOL = 1e-10
 EV_FRESH, EV_USABLE, EV_HAVE_YDD, EV_HELD = 1, 2, 4, 8
 # the event code of update(ydd, ..., fresh, usable) after hold() or not,
 # indexed [fresh][usable][have ydd][held since the last step]

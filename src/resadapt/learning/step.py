@@ -39,11 +39,13 @@ from resadapt.learning._step_layout import (
     _EVENTS,
     CHECK_HURWITZ,
     CHECK_SYMMETRIC,
+    DEFINITE_RTOL,
     GATE_REFUSED,
     GATE_SHRUNK,
     GATE_USED,
     P_ALPHA,
     P_CHECK,
+    P_EIG_BEHIND,
     P_EVENT,
     P_EXCITATION,
     P_FALLBACK_NOW,
@@ -377,10 +379,11 @@ class ResidualStep:
         # is; the constructor refuses floor and warm start without one
         p[P_OWN_FIT] = float(self._own_fit and self._window is not None)
         if self._window is not None:
-            self._k_fit = (_np_trust_fit if self._kernels is None or
-                           self._window.resolved_backend != "numba"
-                           else self._kernels.trust_fit)
+            numpy = self._kernels is None or self._window.resolved_backend != "numba"
+            self._k_fit = _np_trust_fit if numpy else self._kernels.trust_fit
+            self._k_excitation = _np_excitation_now if numpy else self._kernels.excitation_now
         p[P_HAVE_EIG] = 0.0
+        p[P_EIG_BEHIND] = 0.0
         self._refit()
         # a compiled sliding window is labelled, advanced and read in one kernel call
         self._fused = None
@@ -581,7 +584,7 @@ class ResidualStep:
         p = self._p
         for i in (P_HAVE_HELD, P_HAVE_FILTER, P_LEARNED, P_REFUSED, P_SKIPPED, P_FALLBACKS,
                   P_LEARNED_NOW, P_FALLBACK_NOW, P_SCALE_N, P_GATE_RUN, P_HAVE_EIG, P_GATED,
-                  P_SHRUNK, P_GATED_NOW, P_SHRUNK_NOW):
+                  P_SHRUNK, P_GATED_NOW, P_SHRUNK_NOW, P_EIG_BEHIND):
             p[i] = 0.0
         p[P_PREV_FRESH] = 1.0
         p[P_INNOVATION] = np.nan
@@ -639,8 +642,15 @@ class ResidualStep:
     @property
     def excitation(self) -> float:
         """sigma_min of the window's centred covariates (learner units) now; NaN while no fit
-        is in use or the learner keeps no window."""
-        return float(self._p[P_EXCITATION])
+        is in use or the learner keeps no window. Computed when read (the control step computes
+        it only when its fit needs it): one warm-started Jacobi sweep of the window's m x m
+        scatter when the window moved since the last read."""
+        p = self._p
+        if p[P_EIG_BEHIND]:
+            w = self._window
+            v, lam, c_eff, g = self._fit_blocks[:4]
+            return float(self._k_excitation(w._f, w._s, p, v, lam, g, c_eff, self._m))
+        return float(p[P_EXCITATION])
 
     @property
     def innovation(self) -> float:
@@ -769,6 +779,42 @@ def _np_innovation_test(cov, label, w, b, p, e, iscale) -> bool:
     return True
 
 
+def _np_certainly_definite(c) -> bool:
+    """numpy twin of the compiled ``certainly_definite`` (full symmetric ``c``)."""
+    trace = float(np.trace(c))
+    if not trace > 0.0:
+        return False
+    try:
+        root = np.linalg.cholesky(c)
+    except np.linalg.LinAlgError:
+        return False
+    inv_root = np.linalg.inv(root)
+    return float(np.sum(inv_root * inv_root)) * DEFINITE_RTOL * trace < 1.0
+
+
+def _np_scatter(f, s, m) -> np.ndarray:
+    oc = int(s[O_C])
+    c = np.tril(f[oc:oc + m * m].reshape(m, m))
+    return c + np.tril(c, -1).T
+
+
+def _np_excitation_step(c, p, v, lam) -> float:
+    lam_all, vec = np.linalg.eigh(c)
+    lam[:] = lam_all
+    v[:] = vec.reshape(-1)
+    p[P_HAVE_EIG] = 1.0
+    p[P_EIG_BEHIND] = 0.0
+    lmin = float(lam_all.min())
+    p[P_EXCITATION] = math.sqrt(max(lmin, 0.0))
+    return lmin
+
+
+def _np_excitation_now(f, s, p, v, lam, _a, _t, m) -> float:
+    if p[P_EIG_BEHIND] > 0.0:
+        _np_excitation_step(_np_scatter(f, s, m), p, v, lam)
+    return p[P_EXCITATION]
+
+
 def _np_trust_fit(f, s, p, v, lam, _c_eff, _g, _z, _dinv, w_own, b_own, m, r) -> None:
     # the work blocks of the compiled twin are not needed: numpy allocates
     n, n_min = int(s[S_N]), int(s[S_MIN])
@@ -779,25 +825,24 @@ def _np_trust_fit(f, s, p, v, lam, _c_eff, _g, _z, _dinv, w_own, b_own, m, r) ->
     p[P_MODEL_READY] = float(ready)
     if not ready:
         p[P_EXCITATION] = np.nan
+        p[P_EIG_BEHIND] = 0.0
         if own:
             w_own[:] = 0.0
             b_own[:] = 0.0
         return
-    oc = int(s[O_C])
-    c = np.tril(f[oc:oc + m * m].reshape(m, m))
-    c = c + np.tril(c, -1).T
-    lam_all, vec = np.linalg.eigh(c)
-    lam[:] = lam_all
-    v[:] = vec.reshape(-1)
-    p[P_HAVE_EIG] = 1.0
-    lmin = float(lam_all.min())
-    p[P_EXCITATION] = math.sqrt(max(lmin, 0.0))
-    if not own:
+    c = _np_scatter(f, s, m)
+    ow, ob = int(s[O_W]), int(s[O_B])
+    if not own or (p[P_FLOOR] == 0.0 and n >= n_min and _np_certainly_definite(c)):
+        p[P_EIG_BEHIND] += 1.0
+        if own:
+            w_own[:] = f[ow:ow + r * m]
+            b_own[:] = f[ob:ob + r]
         return
+    lmin = _np_excitation_step(c, p, v, lam)
+    lam_all, vec = lam.copy(), v.reshape(m, m)
     ridge = f[F_RIDGE] * (n_min / n if n < n_min else 1.0)
     floor = n * p[P_FLOOR]
     shrunk = floor > lmin
-    ow, ob = int(s[O_W]), int(s[O_B])
     if not shrunk and n >= n_min:
         w_own[:] = f[ow:ow + r * m]
         b_own[:] = f[ob:ob + r]
