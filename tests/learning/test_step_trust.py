@@ -54,6 +54,59 @@ def test_excitation_is_sigma_min_of_the_windows_centred_covariates(backend):
     assert step.gate_state == GATE_USED
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("warm_start", [0, 10])
+def test_excitation_read_now_and_then_is_the_windows_sigma_min_and_never_steers(backend,
+                                                                                 warm_start):
+    """The excitation is computed when read: read every step, every 7th or never, the
+    corrections are the same, and every read matches an SVD of the window's centred inputs
+    (round-off relative to the largest singular value)."""
+    rng_truth = np.random.default_rng(4)
+    a_true, b_true = truth(rng_truth)
+    runs = {}
+    for every in (1, 7, None):
+        step = make(backend, warm_start=warm_start)
+        rng = np.random.default_rng(5)
+        a_bar, b_bar, ydd = np.eye(D, M), np.zeros(D), None
+        models, errors = [], []
+        for i in range(150):
+            a, b = step.update(ydd, a_bar, b_bar)
+            models.append(np.r_[a.ravel(), b])
+            if every is not None and i % every == 0 and step.ready:
+                u, _ = step.learner.window_samples()
+                sv = np.linalg.svd(u - u.mean(axis=0), compute_uv=False)
+                errors.append(abs(step.excitation - sv.min()) / sv.max())
+            u = rng.normal(0, 1, M) * np.array([1.0, 0.05, 2.0])
+            step.hold(u)
+            ydd = a_true @ u + b_true
+        runs[every] = np.array(models)
+        if every is not None:
+            assert len(errors) > 10 and max(errors) < 1e-12
+    np.testing.assert_array_equal(runs[1], runs[7])
+    np.testing.assert_array_equal(runs[1], runs[None])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_only_a_certainly_definite_scatter_skips_the_eigendecomposition(backend):
+    """With the floor at 0 the fit needs no eigenvalue of a window that is definite far beyond
+    round-off; a singular or nearly singular one is not certified (the eigenvalues decide)."""
+    from resadapt.learning import step as step_module
+
+    rng = np.random.default_rng(6)
+    x = rng.normal(size=(50, 4))
+    cases = {"well conditioned": (x, True), "one input constant": (x * [1, 1, 0, 1], False),
+             "condition 1e12": (x * [1, 1, 1e-6, 1], False), "zero": (0 * x, False)}
+    for name, (u, expect) in cases.items():
+        c = (u - u.mean(axis=0)).T @ (u - u.mean(axis=0))
+        if backend == "numpy":
+            got = step_module._np_certainly_definite(c)
+        else:
+            from resadapt.learning._step_kernels import certainly_definite
+
+            got = certainly_definite(np.tril(c).ravel(), np.zeros(16), np.zeros(4), 4)
+        assert bool(got) == expect, name
+
+
 def test_excitation_is_nan_until_the_fit_is_used_and_innovation_nan_without_a_sample():
     rng = np.random.default_rng(2)
     step = make(window=40)
