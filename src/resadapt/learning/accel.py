@@ -69,6 +69,16 @@ class FiniteDifferenceAccel:
         return bool(self._state[_HAVE_EST])
 
     @property
+    def kernel_arrays(self) -> tuple[np.ndarray, ...] | None:
+        """``(state, last, estimate, params)``, the arrays :func:`compiled_difference` updates
+        in place: a compiled caller runs ``kernel(v, *kernel_arrays)`` (True: ``estimate``
+        holds this step's acceleration), which is :meth:`update` without its Python call and
+        copy. None on the numpy backend."""
+        if self._kernel is _np_difference:
+            return None
+        return self._state, self._last, self._estimate, self._params
+
+    @property
     def value(self) -> np.ndarray | None:
         """The latest estimate (a copy), or None."""
         return self._estimate.copy() if self.ready else None
@@ -115,6 +125,11 @@ def _np_difference(v, state, last, estimate, params) -> bool:
 
 
 _COMPILED = None
+
+
+def compiled_difference():
+    """The compiled kernel of :meth:`FiniteDifferenceAccel.update` (see ``kernel_arrays``)."""
+    return _compiled_difference()
 
 
 def _compiled_difference():

@@ -21,23 +21,28 @@ def _series(controller, overrides, phase_by_phase, duration=0.6):
     config = apply_overrides(SPEC.default_config(), overrides)
     robot = SPEC.build(config, controller, 3)
     robot.controller.phase_by_phase = phase_by_phase
-    return run_loop(robot, duration).series
+    series = run_loop(robot, duration).series
+    return series, robot.sensor_faults
 
 
 @pytest.mark.parametrize("controller, overrides", [
     ("residual", {"payload.mass": "12"}),
     ("residual", {"estimator": "kalman", "payload.mass": "6"}),
+    ("residual", {"faults.dropout_rate": "0.05", "faults.sensor_nan_rate": "0.02"}),
     ("l1", {"payload.mass": "6"}),
 ])
 def test_fused_step_equals_the_phase_by_phase_step(controller, overrides):
-    fused = _series(controller, overrides, False)
-    phased = _series(controller, overrides, True)
+    fused, faults = _series(controller, overrides, False)
+    phased, faults_phased = _series(controller, overrides, True)
+    assert faults == faults_phased and (faults > 0) == ("faults.dropout_rate" in overrides)
     assert fused.keys() == phased.keys()
     for key in fused:
         np.testing.assert_array_equal(fused[key], phased[key], err_msg=key)
     # the run did something: the legs swung (lift-offs latched) and the feet pushed
     assert np.ptp(fused["contact"], axis=0).min() == 1.0
     assert np.abs(fused["foot_force"]).max() > 10.0
+    if controller == "residual":
+        assert np.isfinite(fused["accel_measured"][-1]).all()
 
 
 def test_state_arrays_are_views_of_one_buffer():

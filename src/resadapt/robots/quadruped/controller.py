@@ -31,12 +31,14 @@ import numpy as np
 from numba import njit
 
 from resadapt.control.gait import F_STANCE, PeriodicGait, gait_phase, schedule
+from resadapt.learning.accel import FiniteDifferenceAccel, compiled_difference
 from resadapt.learning.step import ResidualStep
 
+from .actuation import actuate_at
 from .body import QuadrupedBody
 from .config import QuadrupedConfig
 from .constants import GRAVITY
-from .estimator import ST_HEIGHT, ST_YAW, BaseState, state_views
+from .estimator import ST_HEIGHT, ST_TWIST, ST_YAW, BaseState, exact_state, state_views
 from .packed import offsets
 from .stance_qp import Q_FORCES, Q_G, StanceForceQP
 from .swing import N_SWING_SETTINGS, swing_leg_torques, swing_settings
@@ -143,9 +145,14 @@ def leg_torques(contact, phase, start_h, rot, heading, twist, q, qd, jac, forces
 
 # The controller's buffer (see :mod:`.packed`): a_bar (6, 6), b_bar (6), pdd_des (6), tau (12),
 # q_des (12), the swing legs' lift-off points start_h (4, 3), the wrench G f (6), the trunk PD's
-# and the swing legs' settings, the nominal inverse inertia (3, 3, trunk frame) and 1 / mass.
+# and the swing legs' settings, the nominal inverse inertia (3, 3, trunk frame) and 1 / mass,
+# the acceleration of the last labelled sample (6) and whether the last reading was fresh.
 (C_A_BAR, C_B_BAR, C_PDD_DES, C_TAU, C_Q_DES, C_START_H, C_WRENCH, C_PD, C_SWING, C_INV_INERTIA,
- C_INV_MASS, C_SIZE) = offsets(36, 6, 6, 12, 12, 12, 6, N_PD_SETTINGS, N_SWING_SETTINGS, 9, 1)
+ C_INV_MASS, C_LAST_ACCEL, C_PREV_FRESH, C_SIZE) = offsets(
+    36, 6, 6, 12, 12, 12, 6, N_PD_SETTINGS, N_SWING_SETTINGS, 9, 1, 6, 1)
+PLAN_LIFTED, PLAN_ACCEL = 1, 2  # plan_step's flags: a leg lifted off, an acceleration exists
+_NONE, _NONE_2D = np.zeros(0), np.zeros((0, 0))  # inputs plan_step goes without
+_difference = compiled_difference()  # FiniteDifferenceAccel.update's kernel
 
 
 @njit(cache=True)
@@ -165,15 +172,48 @@ def plan(t, gait_times, gait_flags, state, ctrl):
 
 
 @njit(cache=True)
-def legs_at(gait_times, gait_flags, state, ctrl, qp, kin):
+def plan_step(t, gait_times, gait_flags, state, ctrl, qpos, qvel, kin, fd_state, fd_last,
+              fd_estimate, fd_params, fresh):
+    """The step up to the residual's update in one call: the exact state from the simulator's
+    ``qpos``, ``qvel`` (:func:`~.estimator.exact_state`; skipped when ``qpos`` is empty: the
+    state was estimated before), :func:`plan`, then the residual's label (skipped when
+    ``fd_state`` is empty): the finite difference of the estimated twist
+    (:meth:`~resadapt.learning.accel.FiniteDifferenceAccel.update` on its ``kernel_arrays``;
+    a held reading, ``fresh`` False, enters as NaN so that the next difference spans the gap)
+    and the last labelled acceleration ``C_LAST_ACCEL``, as
+    :meth:`TrotController._measure_accel` does. Returns the ``PLAN_*`` flags."""
+    if qpos.shape[0]:
+        exact_state(qpos, qvel, kin, state)
+    flags = PLAN_LIFTED if plan(t, gait_times, gait_flags, state, ctrl) else 0
+    if fd_state.shape[0] == 0:
+        return flags
+    if fresh:
+        have = _difference(state[ST_TWIST:ST_TWIST + 6], fd_state, fd_last, fd_estimate,
+                           fd_params)
+    else:
+        have = _difference(np.full(6, np.nan), fd_state, fd_last, fd_estimate, fd_params)
+    if have:
+        flags |= PLAN_ACCEL
+        if fresh and ctrl[C_PREV_FRESH] != 0.0:
+            ctrl[C_LAST_ACCEL:C_LAST_ACCEL + 6] = fd_estimate
+    ctrl[C_PREV_FRESH] = 1.0 if fresh else 0.0
+    return flags
+
+
+@njit(cache=True)
+def legs_at(gait_times, gait_flags, state, ctrl, qp, kin, act, out_ctrl):
     """:func:`leg_torques` on the buffers of the gait, the state, the controller and the stance
-    QP (its forces and grasp map)."""
+    QP (its forces and grasp map); then, given a robot's actuation buffer ``act`` (empty:
+    none), the motor limits and inputs ``out_ctrl`` (:func:`~.actuation.actuate_at`)."""
     rot, heading, _, twist, q, qd, _, _, jac, _ = state_views(state)
+    tau = ctrl[C_TAU:C_TAU + 12]
     leg_torques(gait_flags[F_STANCE], gait_phase(gait_times, gait_flags),
                 ctrl[C_START_H:C_START_H + 12].reshape((4, 3)), rot, heading, twist, q, qd, jac,
                 qp[Q_FORCES:Q_FORCES + 12], qp[Q_G:Q_G + 72].reshape((6, 12)),
-                ctrl[C_SWING:C_SWING + N_SWING_SETTINGS], kin, ctrl[C_TAU:C_TAU + 12],
-                ctrl[C_Q_DES:C_Q_DES + 12], ctrl[C_WRENCH:C_WRENCH + 6])
+                ctrl[C_SWING:C_SWING + N_SWING_SETTINGS], kin, tau, ctrl[C_Q_DES:C_Q_DES + 12],
+                ctrl[C_WRENCH:C_WRENCH + 6])
+    if act.shape[0]:
+        actuate_at(tau, act, out_ctrl)
 
 
 class TrotController:
@@ -231,14 +271,24 @@ class TrotController:
         # True: run the phases as separate calls (what profiling times); False: the fused
         # kernels (docs/quadruped.md, "Speed"), the same arithmetic in fewer calls
         self.phase_by_phase = False
+        self._act = self._out_ctrl = np.zeros(0)  # the motors, once ``drive`` names them
         self.qp_failures = 0
-        self.last_accel = np.full(6, np.nan)  # the acceleration of the last labelled sample
+        # the acceleration of the last labelled sample
+        self.last_accel = buf[C_LAST_ACCEL:C_LAST_ACCEL + 6]
+        self.last_accel[:] = np.nan
+        buf[C_PREV_FRESH] = 1.0
         self.residual = residual
         self.accel = accel
         self.adapter = None  # an adaptive-control baseline (see use_baseline)
         self.accel_measured = bool(accel_measured)
         self._nan6 = np.full(6, np.nan)
-        self._prev_fresh = True
+        # the residual's finite difference of the twist runs inside plan_step
+        self._fd = None
+        if (residual is not None and isinstance(accel, FiniteDifferenceAccel)
+                and not self.accel_measured):
+            self._fd = accel.kernel_arrays
+        self._reading = None  # see read_exact_state
+        self._plan_inputs = (_NONE, _NONE, _NONE_2D) + (self._fd or (_NONE,) * 4)
 
     @property
     def model_fallback(self) -> bool:
@@ -253,6 +303,25 @@ class TrotController:
         self.adapter = adapter
         self.accel = accel
 
+    def read_exact_state(self, qpos: np.ndarray, qvel: np.ndarray, kin: np.ndarray) -> None:
+        """From now on, the fused step fills the state itself from the simulator's ``qpos``,
+        ``qvel`` (the ground-truth estimator's arrays and kernel, ``kin`` the body's leg
+        geometry) in its first compiled call; its caller skips the estimator's update while
+        :attr:`reads_state`."""
+        self._reading = (qpos, qvel, kin)
+        self._plan_inputs = self._reading + self._plan_inputs[3:]
+
+    @property
+    def reads_state(self) -> bool:
+        """:meth:`compute` reads the exact state itself (see :meth:`read_exact_state`)."""
+        return self._reading is not None and not self.phase_by_phase
+
+    def drive(self, act: np.ndarray, out_ctrl: np.ndarray) -> None:
+        """From now on, each :meth:`compute` also clips its torques at the motors' limits and
+        sets the motor inputs ``out_ctrl``, in the legs' compiled call: ``act`` is the robot's
+        actuation buffer (limits, command, applied torque; :mod:`.actuation`)."""
+        self._act, self._out_ctrl = act, out_ctrl
+
     def reset_swing_starts(self, state: BaseState) -> None:
         self.start_h[:] = state.foot_body @ state.heading_from_body.T
 
@@ -266,9 +335,9 @@ class TrotController:
         """
         reading = state.accel_world if self.accel_measured else state.twist_world
         acc = self.accel.update(reading if sample_ok else self._nan6)
-        if acc is not None and sample_ok and self._prev_fresh:
+        if acc is not None and sample_ok and self.buf[C_PREV_FRESH]:
             self.last_accel[:] = acc
-        self._prev_fresh = sample_ok
+        self.buf[C_PREV_FRESH] = float(sample_ok)
         return acc
 
     def _learn_and_correct(self, acc, sample_ok: bool = True) -> None:
@@ -293,27 +362,36 @@ class TrotController:
         nominal_model(state.rot, self._inv_mass, self._inv_inertia, self.a_bar, self.b_bar)
 
     def _legs(self, state: BaseState) -> None:
-        """Swing-leg PD to the Raibert targets, stance torques ``J' R' (-f)``, wrench G f."""
-        legs_at(self._gait_times, self._gait_flags, state.buf, self.buf, self.qp.buf, self._kin)
+        """Swing-leg PD to the Raibert targets, stance torques ``J' R' (-f)``, wrench G f (and
+        the motors, see :meth:`drive`)."""
+        legs_at(self._gait_times, self._gait_flags, state.buf, self.buf, self.qp.buf, self._kin,
+                self._act, self._out_ctrl)
 
     def compute(self, t: float, state: BaseState, sample_ok: bool = True) -> np.ndarray:
-        """Torques (12,) [N m], before the actuator limit.
+        """Torques (12,) [N m], before the actuator limit (applied too after :meth:`drive`).
 
         ``sample_ok`` False says ``state`` comes from a held sensor reading (a fault): the
         controller acts on it but does not learn from it (see :meth:`_measure_accel`).
         """
-        phased = self.phase_by_phase
+        phased, fd = self.phase_by_phase, self._fd
+        acc = None
         if phased:
             self._schedule(t, state)
             self._nominal(state)
-        elif plan(t, self._gait_times, self._gait_flags, state.buf, self.buf):
-            self._latch(state)  # gait, nominal model and desired accelerations in one call
+        else:  # (the state,) gait, nominal model, desired accelerations (, label) in one call
+            flags = plan_step(t, self._gait_times, self._gait_flags, state.buf, self.buf,
+                              *self._plan_inputs, sample_ok)
+            if flags & PLAN_LIFTED:
+                self._latch(state)
+            if flags & PLAN_ACCEL:
+                acc = fd[2]  # the difference's estimate, read before the next step
+        if self.accel is not None and (phased or fd is None):
+            acc = self._measure_accel(state, sample_ok)
         contact = self.gait.in_stance
         residual, adapter = self.residual, self.adapter
         if residual is not None:
-            self._learn_and_correct(self._measure_accel(state, sample_ok), sample_ok)
+            self._learn_and_correct(acc, sample_ok)
         elif adapter is not None:
-            acc = None if self.accel is None else self._measure_accel(state, sample_ok)
             self.a, self.b = adapter.model(state, acc, self.a_bar, self.b_bar, sample_ok)
         if phased:
             desired_accel(state.rot, state.height_m, state.twist_world, state.yaw,
@@ -323,7 +401,11 @@ class TrotController:
         result = self.qp.solve_at(self.a, self.b, state, contact, self.pdd_des)
         if not result.found:
             self.qp_failures += 1
-        self._legs(state)
+        if phased:
+            self._legs(state)
+        else:
+            legs_at(self._gait_times, self._gait_flags, state.buf, self.buf, self.qp.buf,
+                    self._kin, self._act, self._out_ctrl)
         if residual is not None:
             residual.hold(self.wrench)  # learned at the next step, once its pdd is measured
         elif adapter is not None:

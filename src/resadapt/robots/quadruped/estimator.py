@@ -410,6 +410,13 @@ class GroundTruthEstimator:
     def reset(self) -> None:
         pass
 
+    @property
+    def kernel_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(qpos, qvel, kin)``: what :func:`exact_state` reads besides the state's buffer, for
+        a compiled caller that runs it itself (the fused step,
+        :meth:`~.controller.TrotController.read_exact_state`)."""
+        return self._qpos, self._qvel, self._kin
+
     def update(self, contact, forces=None) -> BaseState:
         exact_state(self._qpos, self._qvel, self._kin, self._buf)
         return self.state

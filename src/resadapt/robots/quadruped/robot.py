@@ -23,7 +23,6 @@ import math
 
 import mujoco
 import numpy as np
-from numba import njit
 
 from resadapt.errors import ConfigError
 from resadapt.learning import FiniteDifferenceAccel, MeasuredAccel, make_learner
@@ -33,6 +32,7 @@ from resadapt.sim.faults import SampleAccounting
 from resadapt.sim.latency import build_delay_line
 from resadapt.sim.push import Pusher
 
+from .actuation import A_CMD, A_LIMITS, A_SIZE, A_TAU, actuate  # noqa: F401 (actuate: rl/)
 from .baselines import BASELINES, make_baseline
 from .body import A1, QuadrupedBody
 from .config import QuadrupedConfig
@@ -51,34 +51,6 @@ FALL_HEIGHT_M = 0.12
 FALL_TILT_RAD = 0.8
 METRICS_AFTER_S = 1.0
 TORQUE_TOL_NM = 1e-6  # QP round-off on the torque rows
-
-
-@njit(cache=True)
-def actuate(tau_cmd, limits, out_cmd, out_tau, out_ctrl):
-    """Keep the command, clip joint i at +-``limits[i]`` [N m] (the motors), and set the motor
-    inputs. A NaN command stays NaN (the fall detector sees it)."""
-    for i in range(tau_cmd.shape[0]):
-        v = tau_cmd[i]
-        out_cmd[i] = v
-        limit = limits[i]
-        if v < -limit:
-            v = -limit
-        elif v > limit:
-            v = limit
-        out_tau[i] = v
-        out_ctrl[i] = v
-
-
-# The robot's actuation buffer: the motors' limits, the command as issued and the torque
-# applied (12 each), so that :func:`actuate_at` takes them as one argument (see ``packed.py``).
-A_LIMITS, A_CMD, A_TAU = 0, 12, 24
-
-
-@njit(cache=True)
-def actuate_at(tau_cmd, act, out_ctrl):
-    """:func:`actuate` with the limits and outputs in the actuation buffer ``act``."""
-    actuate(tau_cmd, act[A_LIMITS:A_LIMITS + 12], act[A_CMD:A_CMD + 12], act[A_TAU:A_TAU + 12],
-            out_ctrl)
 
 
 def payload_mass_at(config: QuadrupedConfig, t_s: float) -> float:
@@ -169,7 +141,7 @@ class QuadrupedRobot(SampleAccounting):
             self.estimator = GroundTruthEstimator(m, sensed, body)
         state = self.estimator.update(self.controller.gait.in_stance)
         self.controller.reset_swing_starts(state)
-        self._act = np.zeros(36)  # A_*
+        self._act = np.zeros(A_SIZE)  # A_*: the motors' limits, the command, the torque applied
         self._act[A_LIMITS:A_LIMITS + 12] = self.torque_limits
         self.torque_limits = self._act[A_LIMITS:A_LIMITS + 12]
         self.tau_cmd = self._act[A_CMD:A_CMD + 12]
@@ -177,6 +149,13 @@ class QuadrupedRobot(SampleAccounting):
         self._contact, self._forces = self.controller.gait.in_stance, self.controller.qp.forces
         # the motors' inputs (a view: MjData never moves them), or the command sent to them
         self._ctrl = self.data.ctrl if self.latency is None else np.zeros(m.nu)
+        self.controller.drive(self._act, self._ctrl)  # the motor limits in the legs' call
+        # the exact state is read in the step's first compiled call (while this estimator is
+        # the robot's: one swapped in later is updated as usual)
+        self._read_by_controller = None
+        if isinstance(self.estimator, GroundTruthEstimator):
+            self.controller.read_exact_state(*self.estimator.kernel_inputs)
+            self._read_by_controller = self.estimator
         self._rec = self._empty_record()
         self._state = state
         self.profiler = None
@@ -257,8 +236,10 @@ class QuadrupedRobot(SampleAccounting):
         Phases: estimation (sensor guard, estimator, and the finite-difference acceleration
         the label uses), gait, nominal_model, learner (the residual step: label, update,
         corrected model and gain check, held sample), qp_build, qp_solve, legs (swing PD,
-        stance torques, the wrench G f), other (desired accelerations, actuator limit,
-        bookkeeping) and control (the whole step).
+        stance torques, the wrench G f, the motor limits), other (desired accelerations,
+        bookkeeping) and control (the whole step). The profiled step calls these phases one by
+        one; the plain step fuses gait, nominal model and desired accelerations into one
+        compiled call (docs/quadruped.md, "Speed"), so its total is lower than the sum.
         """
         return None if self.profiler is None else self.profiler.medians_us()
 
@@ -270,8 +251,12 @@ class QuadrupedRobot(SampleAccounting):
             src = self.data if latency is None else latency.read(self.data)
             if sensors is not None:
                 fresh = sensors.read(src)
-        state = self._state = self.estimator.update(self._contact, self._forces)
-        actuate_at(self.controller.compute(self.data.time, state, fresh), self._act, self._ctrl)
+        ctrl, estimator = self.controller, self.estimator
+        if ctrl.reads_state and estimator is self._read_by_controller:
+            state = self._state  # the estimator's, filled by the controller's first call
+        else:
+            state = self._state = estimator.update(self._contact, self._forces)
+        ctrl.compute(self.data.time, state, fresh)  # and the motors (``drive``)
         if latency is not None:
             latency.issue(self._ctrl, self.data)
 

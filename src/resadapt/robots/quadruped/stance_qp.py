@@ -231,7 +231,12 @@ class StanceForceQP(InPlaceQPBuilder):
     def solve_at(self, a, b, state, contact, pdd_des) -> QPResult:
         """:meth:`solve` at ``state`` (see :meth:`build_at`): the control step's call."""
         self.build_at(a, b, state, contact, pdd_des)
-        return self._solve_built(contact)
+        result = self._qp.solve()
+        if not result.found:
+            self.fallback(contact)
+        elif result.x is not self.forces:  # DAQP's wrapper returns its own array
+            self.forces[:] = result.x
+        return result
 
     def _solve_built(self, contact) -> QPResult:
         result = self._qp.solve()
