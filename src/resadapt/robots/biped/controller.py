@@ -394,7 +394,7 @@ class BipedController:
             ydd = span.ydd if span.update(out.dy, fresh) else None
         a, b = residual.update(ydd, a_bar, b_bar, fresh, usable)
         windows = self.windows
-        if windows is not None and residual.learned_now and not windows.full[self.stance]:
+        if windows is not None and not windows.full[self.stance] and residual.learned_now:
             windows.collect(self.stance, residual.covariate, residual.label)
         return a, b
 
