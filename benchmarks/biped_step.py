@@ -1,15 +1,17 @@
-"""RABBIT's control step, fused vs through the Python bindings, measured in one process.
+"""RABBIT's control step, fused vs unfused, measured in one process.
 
     python benchmarks/biped_step.py [--rounds N] [--duration S] [--controller NAME]
 
 Two figures, each an interleaved comparison so that a busy machine slows both sides alike:
 
 - ``step``: the closed-loop control step median [us] of the bench scenario (nominal plant,
-  residual controller by default) with the fused outputs-and-model call
-  (``BipedController.model_terms`` -> ``controller.model_kernel``) and with the same
-  controller told to use the bindings (``nominal.table = None``: ``outputs.update``, then
-  ``mj_forward`` + ``mj_solveM`` through the Python bindings between the numba kernels, as
-  before the fusion). ``rounds`` fresh robot pairs, alternating; medians over rounds.
+  residual controller by default) fused (the outputs-and-model call
+  ``BipedController.model_terms`` -> ``controller.model_kernel``, and the QP's build and
+  solve in one call, ``ClfQp.solve`` -> ``clf_qp.build_and_solve_kernel``) and unfused, the
+  same controller told to take the separate calls (``nominal.table = None``:
+  ``outputs.update``, then ``mj_forward`` + ``mj_solveM`` through the Python bindings between
+  the numba kernels; and ``ClfQp.build`` then ``InPlaceQP.solve``), as before the fusion.
+  ``rounds`` fresh robot pairs, alternating; medians over rounds.
 - ``model``: the outputs-and-model part alone at one recorded state, each side called in a
   tight loop: the fused call, and the unfused sequence (outputs kernel, bindings path).
 
@@ -32,7 +34,9 @@ from resadapt.sim.loop import run_loop
 def _robot(controller: str, fused: bool):
     robot = SPEC.build(SPEC.default_config(), controller, 0)
     if not fused:
-        robot.controller.nominal.table = None
+        c = robot.controller
+        c.nominal.table = None
+        c.qp.build = c.qp.build  # an instance attribute: ClfQp.solve takes the separate calls
     return robot
 
 
@@ -87,10 +91,10 @@ def main(argv: list[str] | None = None) -> int:
     m_fused, m_plain = float(np.median(model["fused"])), float(np.median(model["bindings"]))
     print(json.dumps({
         "controller": args.controller,
-        "step_us_median": {"fused": round(fused_us, 2), "bindings": round(plain_us, 2),
+        "step_us_median": {"fused": round(fused_us, 2), "unfused": round(plain_us, 2),
                            "fused_per_round": [round(x, 2) for x in steps[True]],
-                           "bindings_per_round": [round(x, 2) for x in steps[False]]},
-        "step_ratio_fused_over_bindings": round(fused_us / plain_us, 3),
+                           "unfused_per_round": [round(x, 2) for x in steps[False]]},
+        "step_ratio_fused_over_unfused": round(fused_us / plain_us, 3),
         "model_us": {"fused": round(m_fused, 3), "bindings": round(m_plain, 3)},
         "model_ratio_fused_over_bindings": round(m_fused / m_plain, 3),
     }))

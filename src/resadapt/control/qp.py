@@ -409,6 +409,40 @@ class InPlaceQP:
         return r
 
 
+    # -- for a controller that builds and solves in one compiled call ----------------------
+    def direct_operands(self) -> tuple | None:
+        """``(addresses, result_words, x)``: what :func:`daqp_call` takes to make the solve
+        :meth:`solve` would make, from inside another compiled kernel (a controller that
+        builds its QP and solves it in one call); None when :meth:`solve` would not make
+        that call (another solver, the direct call unavailable, ``daqp.solve`` or this
+        class's ``solve`` replaced, as tests that inject failures do). After such a call,
+        :meth:`record_direct` fills ``result``."""
+        direct = self._direct
+        if (direct is None or daqp.solve is not _DAQP_SOLVE
+                or type(self).solve is not _IN_PLACE_SOLVE or "solve" in self.__dict__):
+            return None
+        return direct.addresses, direct.result_words, direct.x
+
+    def record_direct(self, exitflag: int, iterations: int, finite: bool,
+                      solve_time_s: float) -> QPResult:
+        """``result`` for a solve made through :meth:`direct_operands` (what
+        :func:`daqp_call` returned, and the time the caller measured), as :meth:`solve`
+        fills it."""
+        r = self.result
+        r.solve_time_s = solve_time_s
+        if finite and (exitflag == 1 or exitflag == 2):
+            r.found, r.x, r.status = True, self._x, _daqp_status(exitflag)
+        else:
+            r.found, r.x, r.status = False, None, _refused(exitflag)
+        r.iterations = iterations
+        return r
+
+
+# DAQP's direct call, for compiled code that builds its QP first (InPlaceQP.direct_operands)
+daqp_call = _daqp_call
+_IN_PLACE_SOLVE = InPlaceQP.solve  # the class's own, to see a replaced one
+
+
 class InPlaceQPBuilder:
     """Base of a controller's QP that refills one :class:`InPlaceQP` (``self._qp``) each step:
     what every such QP shows of its last build and solve."""

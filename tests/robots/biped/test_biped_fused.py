@@ -70,9 +70,11 @@ def test_fused_model_terms_equal_the_bindings_along_a_walk():
 @pytest.mark.parametrize("controller", ["nominal", "residual"])
 def test_unfused_step_gives_the_same_run(controller):
     """The controller with its nominal model through the bindings (the path used where the C
-    library cannot be reached) records the same series as the fused one."""
+    library cannot be reached) and its QP built and solved in two calls (the path of a
+    profiled run) records the same series as the fused one."""
     fused, plain = make(controller=controller), make(controller=controller)
     plain.controller.nominal.table = None
+    plain.controller.qp.build = plain.controller.qp.build  # ClfQp.solve: build, then solve
     assert not plain.controller.nominal.fused
     a, b = run_loop(fused, 0.6), run_loop(plain, 0.6)
     assert a.series.keys() == b.series.keys()
@@ -101,3 +103,37 @@ def test_controller_model_without_geoms_has_the_full_models_dynamics():
             theirs = b.terms_bindings(q, qd, k % 2, jac_y, jy_dqd)
             for x, y in zip(mine, theirs, strict=True):
                 np.testing.assert_array_equal(x, y)
+
+
+def test_fused_build_and_solve_equals_build_then_solve():
+    """ClfQp.solve as one compiled call gives InPlaceQP.solve's answer on the QP build()
+    makes, bit for bit: the same problem arrays, solution, status and iterations."""
+    from resadapt.control.qp import daqp_direct_available
+
+    if not daqp_direct_available():
+        pytest.skip("DAQP's direct call is not available")
+    one, two = make(), make()
+    run_loop(one, 0.2)
+    c = one.controller
+    qp, other = c.qp, two.controller.qp
+    other.build = other.build  # the separate calls
+    other.u_prev[:] = qp.u_prev
+    rng = np.random.default_rng(2)
+    failed = 0
+    for k in range(200):
+        eta = c.outputs.eta + 0.05 * rng.standard_normal(8)
+        a = c.nominal.a * (1.0 + 0.1 * rng.standard_normal((4, 4)))
+        b = c.nominal.b + 5.0 * rng.standard_normal(4)
+        if k % 50 == 49:  # a non-finite model: the solve fails, found=False on both
+            b[0] = np.nan
+        mine, theirs = qp.solve(eta, a, b), other.solve(eta, a, b)
+        assert (mine.found, mine.status, mine.iterations) == (
+            theirs.found, theirs.status, theirs.iterations)
+        if mine.found:
+            np.testing.assert_array_equal(mine.x, theirs.x)
+        for name in ("H", "g", "A", "upper", "lb", "ub"):
+            np.testing.assert_array_equal(getattr(mine.problem, name),
+                                          getattr(theirs.problem, name))
+        np.testing.assert_array_equal([qp.V, qp.LfV], [other.V, other.LfV])
+        failed += not mine.found
+    assert failed == 4

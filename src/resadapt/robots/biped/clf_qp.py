@@ -33,11 +33,19 @@ feedback.
 
 from __future__ import annotations
 
+import time
+
 import numba
 import numpy as np
 
 from resadapt.control.clf import RESCLF
-from resadapt.control.qp import InPlaceQP, InPlaceQPBuilder, QPResult, QuadraticProgram
+from resadapt.control.qp import (
+    InPlaceQP,
+    InPlaceQPBuilder,
+    QPResult,
+    QuadraticProgram,
+    daqp_call,
+)
 
 
 @numba.njit(cache=True)
@@ -118,6 +126,14 @@ def build_ws_kernel(eta, a, b, ws, H, g, A, upper):
     ws[Q_LFV] = lfv
 
 
+@numba.njit(cache=True)
+def build_and_solve_kernel(eta, a, b, ws, H, g, A, upper, addresses, result_words, x):
+    """:func:`build_ws_kernel`, then DAQP on the QP just built
+    (:func:`~resadapt.control.qp.daqp_call`): (exit flag, iterations, x finite)."""
+    build_ws_kernel(eta, a, b, ws, H, g, A, upper)
+    return daqp_call(addresses, result_words, x)
+
+
 def _ws_scalar(index: int, doc: str) -> property:
     def get(self) -> float:
         return float(self.ws[index])
@@ -126,6 +142,9 @@ def _ws_scalar(index: int, doc: str) -> property:
         self.ws[index] = value
 
     return property(get, put, doc=doc)
+
+
+_clock = time.perf_counter
 
 
 class ClfQp(InPlaceQPBuilder):
@@ -178,9 +197,22 @@ class ClfQp(InPlaceQPBuilder):
         return qp.problem
 
     def solve(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray) -> QPResult:
-        """Build and solve; a solver failure comes back as ``found=False``, never raised."""
-        self.build(eta, a, b)
-        return self._qp.solve()
+        """Build and solve; a solver failure comes back as ``found=False``, never raised.
+
+        With DAQP's direct call (:meth:`InPlaceQP.direct_operands`) both are one compiled
+        call (:func:`build_and_solve_kernel`; ``result.solve_time_s`` then times that call,
+        the build's ~0.5 us included). A replaced ``build`` (a profiler's timer, a test's
+        spy) is honoured: then :meth:`build` and the QP's own ``solve``, one after the other.
+        """
+        qp = self._qp
+        operands = None if "build" in self.__dict__ else qp.direct_operands()
+        if operands is None:
+            self.build(eta, a, b)
+            return qp.solve()
+        t0 = _clock()
+        exitflag, iterations, finite = build_and_solve_kernel(
+            eta, a, b, self.ws, qp.H, qp.g, qp.A, self._upper, *operands)
+        return qp.record_direct(exitflag, iterations, finite, _clock() - t0)
 
     def vdot(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> float:
         """V_dot under the model (a, b) for input ``u``."""
