@@ -329,6 +329,14 @@ class BipedController:
         hz = velocity_observer_hz(config)
         self.observer = OutputObserver(hz) if hz > 0.0 else None
 
+    def torques_into(self, motors: np.ndarray) -> None:
+        """From now on write the motor torques straight into ``motors`` (4, float64; e.g. the
+        plant's ``ctrl``, which then needs no copy each step): ``torque`` becomes it."""
+        if motors.shape != (4,) or motors.dtype != np.float64 or not motors.flags.c_contiguous:
+            raise ValueError("motors must be a contiguous float64 array of 4")
+        motors[:] = self.torque
+        self.torque = motors
+
     # -- counters --------------------------------------------------------------------------
     @property
     def model_fallback(self) -> bool:

@@ -117,6 +117,8 @@ class BipedRobot(SampleAccounting):
             from resadapt.sim.faults import SensorGuard
 
             self.sensors = SensorGuard(self.data, SENSED_FIELDS, config.faults, seed)
+        if self.latency is None:  # the controller's torques land in the plant's ctrl itself
+            self.controller.torques_into(self._ctrl)
         self.reset_state(self.gait.q0, self.gait.qd0)
         self.profiler = None
         if config.profile:
@@ -240,7 +242,9 @@ class BipedRobot(SampleAccounting):
                 and self._swing_foot_touching()):
             self._touchdown(q)
         if self.latency is None:
-            self._ctrl[:] = controller.update(q, qd, fresh)
+            torque = controller.update(q, qd, fresh)
+            if torque is not self._ctrl:  # written there already (torques_into)
+                self._ctrl[:] = torque
         else:
             self.latency.issue(controller.update(q, qd, fresh), self.data)
 
