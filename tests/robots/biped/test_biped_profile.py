@@ -10,7 +10,9 @@ from resadapt.experiments.run import RunRequest, execute
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped.robot import BipedRobot
 
-PHASES = {"outputs", "nominal_model", "learner", "qp_build", "qp_solve", "other", "control"}
+# "profiler": the timers' own bookkeeping (resadapt.sim.profile), a phase of every breakdown
+PHASES = {"outputs", "nominal_model", "learner", "qp_build", "qp_solve", "other", "profiler",
+          "control"}
 
 
 def test_not_profiled_by_default_and_nothing_wrapped():
