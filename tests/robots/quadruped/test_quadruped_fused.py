@@ -67,3 +67,14 @@ def test_gait_arrays_are_views_of_its_two_buffers():
     np.testing.assert_allclose(gait.phase, gait.times[-4:])
     gait.reset()
     assert gait.update(0.31) is False  # after a reset, again no latch at the first update
+
+
+def test_the_step_solves_through_the_qp_objects_solve():
+    """Tools hook the QP object's ``solve`` (the bench records the A1's QPs and their solve
+    times so): the fused step must call it, once per step."""
+    from resadapt.experiments.bench.qp import record_qps
+
+    times: list = []
+    problems = record_qps("quadruped", 0.1, 10, solve_times_s=times)
+    assert len(problems) == 10 and len(times) == 50
+    assert all(p.H.shape == (12, 12) for p in problems)

@@ -398,7 +398,7 @@ class TrotController:
                           self.pd_settings, self.pdd_des)
         if adapter is not None:
             adapter.shift(state, self.pdd_des)
-        result = self.qp.solve_at(self.a, self.b, state, contact, self.pdd_des)
+        result = self.qp.solve(self.a, self.b, state, contact, self.pdd_des)
         if not result.found:
             self.qp_failures += 1
         if phased:

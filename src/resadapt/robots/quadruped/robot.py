@@ -225,8 +225,8 @@ class QuadrupedRobot(SampleAccounting):
             (learning, "_measure_accel", "estimation"),
             (learning, "_learn_and_correct", "learner"),
             (self.residual, "hold", "learner"),
-            (ctrl.qp, "build_at", "qp_build"),
-            (ctrl.qp, "solve_at", "qp_solve"),  # exclusive of its build
+            (ctrl.qp, "build", "qp_build"),
+            (ctrl.qp, "solve", "qp_solve"),  # exclusive of its build
             (ctrl, "_legs", "legs"),
         ])
 

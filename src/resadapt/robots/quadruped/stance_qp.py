@@ -170,7 +170,8 @@ def friction_rows(mu: float) -> np.ndarray:
 
 
 class StanceForceQP(InPlaceQPBuilder):
-    """Preallocated stance QP; ``solve(a, b, r_world, contact, pdd_des, jac, rot)`` -> result.
+    """Preallocated stance QP; ``solve(a, b, r_world, contact, pdd_des, jac, rot)`` -> result
+    (``r_world`` may be the state: see :meth:`build`).
 
     ``forces`` (12,) holds the command: the QP's solution, or the fallback when it failed;
     ground reaction forces on the robot, world frame [N]. ``torque_limit`` [N m] (finite; one
@@ -207,38 +208,27 @@ class StanceForceQP(InPlaceQPBuilder):
         self._outputs = (qp.H, qp.g, qp.A, qp.bupper, qp.blower)
 
     def build(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QuadraticProgram:
-        """The QP at this state, built in place (``problem``)."""
+        """The QP at this state, built in place (``problem``). ``r_world`` (4, 3) [m, world]:
+        the feet relative to the trunk origin; or a :class:`~.estimator.BaseState`, whose
+        feet, Jacobians and rotation are used, in one compiled call on the state's buffer (the
+        control step's build; ``jac``, ``rot`` are then not given)."""
+        qp = self._qp
+        if r_world.__class__ is not np.ndarray:
+            fill_stance_qp_at(a, b, r_world.buf, contact, pdd_des, self.buf, *self._outputs)
+            return qp.problem
         if jac is None or rot is None:
             if self.limits_torque:
                 raise ShapeError("a torque-limited stance QP needs the leg Jacobians and rot")
             jac, rot = self._no_jac, self._no_rot
-        qp = self._qp
         fill_stance_qp(a, b, r_world, contact, pdd_des, jac, rot, self.q_weight, self.r_weight,
                        self.fz_min, self.fz_max, self.torque_limit, self.limits_torque, self.G,
                        self.M, qp.H, qp.g, qp.A, qp.bupper, qp.blower)
         return qp.problem
 
     def solve(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QPResult:
-        """Build and solve; on failure ``forces`` holds the fallback (weight over stance feet)."""
+        """Build (see :meth:`build`: ``r_world`` may be the state) and solve; on failure
+        ``forces`` holds the fallback (weight over stance feet)."""
         self.build(a, b, r_world, contact, pdd_des, jac, rot)
-        return self._solve_built(contact)
-
-    def build_at(self, a, b, state, contact, pdd_des) -> None:
-        """:meth:`build` at the feet, Jacobians and rotation of ``state`` (a
-        :class:`~.estimator.BaseState`), in one compiled call on the state's buffer."""
-        fill_stance_qp_at(a, b, state.buf, contact, pdd_des, self.buf, *self._outputs)
-
-    def solve_at(self, a, b, state, contact, pdd_des) -> QPResult:
-        """:meth:`solve` at ``state`` (see :meth:`build_at`): the control step's call."""
-        self.build_at(a, b, state, contact, pdd_des)
-        result = self._qp.solve()
-        if not result.found:
-            self.fallback(contact)
-        elif result.x is not self.forces:  # DAQP's wrapper returns its own array
-            self.forces[:] = result.x
-        return result
-
-    def _solve_built(self, contact) -> QPResult:
         result = self._qp.solve()
         if not result.found:
             self.fallback(contact)
