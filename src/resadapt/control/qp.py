@@ -32,7 +32,7 @@ from dataclasses import dataclass, fields, replace
 import daqp
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import carray, njit, types
 from numba.extending import intrinsic
 
 from resadapt.errors import ShapeError, UnknownChoiceError
@@ -350,6 +350,7 @@ class InPlaceQP:
         self._lam = np.zeros(self.bupper.shape[0])
         self._direct = None if api is None else _DirectCall(api, *self._args, self._x,
                                                             self._lam)
+        self._direct_table = None  # direct_table(), built when first asked for
 
     def __getstate__(self) -> dict:
         keep = ("solver", "H", "g", "A", "bupper", "blower", "sense", "_x", "result")
@@ -423,6 +424,22 @@ class InPlaceQP:
             return None
         return direct.addresses, direct.result_words, direct.x
 
+    def direct_table(self) -> np.ndarray | None:
+        """The operands of :meth:`direct_operands` as one int64 array of addresses (layout
+        ``D_*``) for :func:`daqp_call_table`, or None when :meth:`direct_operands` is None.
+        The addresses stay valid while this object lives (its arrays are never rebound; an
+        unpickled copy builds its own)."""
+        direct = self._direct  # the tests of direct_operands, without building its tuple
+        if (direct is None or daqp.solve is not _DAQP_SOLVE
+                or type(self).solve is not _IN_PLACE_SOLVE or "solve" in self.__dict__):
+            return None
+        table = self._direct_table
+        if table is None:
+            d = self._direct
+            table = self._direct_table = np.array(
+                [*(int(a) for a in d.addresses), d.x.ctypes.data, d.x.shape[0]], dtype=np.int64)
+        return table
+
     def record_direct(self, exitflag: int, iterations: int, finite: bool,
                       solve_time_s: float) -> QPResult:
         """``result`` for a solve made through :meth:`direct_operands` (what
@@ -441,6 +458,42 @@ class InPlaceQP:
 # DAQP's direct call, for compiled code that builds its QP first (InPlaceQP.direct_operands)
 daqp_call = _daqp_call
 _IN_PLACE_SOLVE = InPlaceQP.solve  # the class's own, to see a replaced one
+
+# layout of InPlaceQP.direct_table(): daqp_quadprog, the result struct, the problem struct,
+# the settings, the solution x (n doubles), n
+(D_FUNCTION, D_RESULT, D_PROBLEM, D_SETTINGS, D_X, D_N, D_SIZE) = range(7)
+
+
+@intrinsic
+def _f64_at(typingctx, address):
+    """The int64 ``address`` as a ``double*``."""
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
+
+    return types.CPointer(types.float64)(types.int64), codegen
+
+
+@intrinsic
+def _i32_at(typingctx, address):
+    """The int64 ``address`` as an ``int32*``."""
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.IntType(32).as_pointer())
+
+    return types.CPointer(types.int32)(types.int64), codegen
+
+
+@njit(cache=True)
+def daqp_call_table(table):
+    """:func:`daqp_call` with its operands as the addresses of :meth:`InPlaceQP.direct_table`
+    (one int64 array: a compiled caller passes one argument instead of three)."""
+    x = carray(_f64_at(table[D_X]), table[D_N])
+    words = carray(_i32_at(table[D_RESULT]), _ITER_WORD + 1)
+    _call_c3(np.uint64(table[D_FUNCTION]), np.uint64(table[D_RESULT]),
+             np.uint64(table[D_PROBLEM]), np.uint64(table[D_SETTINGS]))
+    total = 0.0
+    for i in range(x.shape[0]):
+        total += x[i]
+    return words[_EXITFLAG_WORD], words[_ITER_WORD], math.isfinite(total)
 
 
 class InPlaceQPBuilder:

@@ -137,3 +137,39 @@ def test_fused_build_and_solve_equals_build_then_solve():
         np.testing.assert_array_equal([qp.V, qp.LfV], [other.V, other.LfV])
         failed += not mine.found
     assert failed == 4
+
+
+def test_fused_solve_and_take_equals_solve_then_take_input():
+    """ClfQp.solve_and_take as one compiled call (build, DAQP, the solution into u, u_prev and
+    the motor torques) leaves what solve + take_input leave, in both stances, failures
+    included (then nothing is taken)."""
+    from resadapt.robots.biped.clf_qp import take_input
+
+    one, two = make(), make()
+    run_loop(one, 0.2)
+    c = one.controller
+    qp, other = c.qp, two.controller.qp
+    other.u_prev[:] = qp.u_prev
+    u, torque = np.zeros(4), np.zeros(4)
+    u_ref, torque_ref = np.zeros(4), np.zeros(4)
+    eta = np.zeros(8)  # one array throughout, as the controller's outputs
+    rng = np.random.default_rng(3)
+    for k in range(100):
+        eta[:] = c.outputs.eta + 0.05 * rng.standard_normal(8)
+        a = c.nominal.a * (1.0 + 0.1 * rng.standard_normal((4, 4)))
+        b = c.nominal.b + 5.0 * rng.standard_normal(4)
+        if k % 25 == 24:
+            b[1] = np.inf
+        stance = k % 2
+        mine = qp.solve_and_take(eta, a, b, stance, u, torque)
+        theirs = other.solve(eta, a, b)
+        assert (mine.found, mine.status, mine.iterations) == (
+            theirs.found, theirs.status, theirs.iterations)
+        if theirs.found:
+            slack = take_input(theirs.x, stance, u_ref, other.u_prev, torque_ref)
+            assert qp.slack == slack
+        else:
+            assert np.isnan(qp.slack)
+        for x, y in ((u, u_ref), (torque, torque_ref), (qp.u_prev, other.u_prev)):
+            np.testing.assert_array_equal(x, y)
+    assert qp._table is not None  # the fused call was the one made

@@ -33,6 +33,7 @@ feedback.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numba
@@ -40,12 +41,15 @@ import numpy as np
 
 from resadapt.control.clf import RESCLF
 from resadapt.control.qp import (
+    D_X,
     InPlaceQP,
     InPlaceQPBuilder,
     QPResult,
     QuadraticProgram,
     daqp_call,
+    daqp_call_table,
 )
+from resadapt.sim.mujoco_c import f64_array
 
 
 @numba.njit(cache=True)
@@ -134,6 +138,48 @@ def build_and_solve_kernel(eta, a, b, ws, H, g, A, upper, addresses, result_word
     return daqp_call(addresses, result_words, x)
 
 
+@numba.njit(cache=True)
+def take_input(x, stance, u, u_prev, torque):
+    """The first four entries of ``x`` become this step's input ``u`` and the QP's last input
+    ``u_prev`` (stance order), and ``torque`` (motor order); returns the slack ``x[4]`` (NaN
+    when ``x`` has only the four inputs)."""
+    for k in range(4):
+        u[k] = x[k]
+        u_prev[k] = x[k]
+    if stance == 0:
+        for k in range(4):
+            torque[k] = x[k]
+    else:  # stance order [left hip, left knee, right hip, right knee]
+        for k in range(4):
+            torque[k] = x[(k + 2) % 4]
+    return x[4] if x.shape[0] > 4 else math.nan
+
+
+# the addresses of ClfQp's step table (ClfQp.solve_and_take): the CLF state, the QP's arrays,
+# the controller's input (stance order) and motor torques
+S_ETA, S_H, S_G, S_A, S_UPPER, S_U, S_TORQUE, S_SIZE = range(8)
+
+
+@numba.njit(cache=True)
+def step_kernel(a, b, ws, table, daqp_table, stance):
+    """One control step's QP in one compiled call: :func:`build_ws_kernel` on the arrays at
+    the addresses of ``table`` (``S_*``), DAQP on it (:func:`~resadapt.control.qp.
+    daqp_call_table`), and, when it found a solution, :func:`take_input` of it into the
+    controller's u, u_prev and torques. Returns (exit flag, iterations, x finite, slack)."""
+    m = a.shape[0]
+    n = m + 1
+    H = f64_array(table[S_H], n * n).reshape((n, n))
+    A = f64_array(table[S_A], n).reshape((1, n))
+    build_ws_kernel(f64_array(table[S_ETA], 2 * m), a, b, ws, H, f64_array(table[S_G], n), A,
+                    f64_array(table[S_UPPER], 1))
+    exitflag, iterations, finite = daqp_call_table(daqp_table)
+    slack = math.nan
+    if finite and (exitflag == 1 or exitflag == 2):
+        slack = take_input(f64_array(daqp_table[D_X], n), stance, f64_array(table[S_U], m),
+                           ws[Q_U_PREV:Q_U_PREV + m], f64_array(table[S_TORQUE], m))
+    return exitflag, iterations, finite, slack
+
+
 def _ws_scalar(index: int, doc: str) -> property:
     def get(self) -> float:
         return float(self.ws[index])
@@ -182,6 +228,9 @@ class ClfQp(InPlaceQPBuilder):
         self._qp.blower[:m] = -torque_limit
         self._qp.bupper[:m] = torque_limit
         self._upper = self._qp.bupper[m + 1:]  # the CLF row's bound, refilled by build
+        self.slack = math.nan  # the slack of solve_and_take's solution (NaN: none)
+        # solve_and_take's addresses, and the arrays they are of
+        self._table = self._bound_eta = self._bound_u = self._bound_torque = None
 
     torque_weight = _ws_scalar(Q_TORQUE_WEIGHT, "w_u, the weight of u'u")
     accel_weight = _ws_scalar(Q_ACCEL_WEIGHT, "w_mu, the weight of |a u + b - mu_t|^2")
@@ -213,6 +262,51 @@ class ClfQp(InPlaceQPBuilder):
         exitflag, iterations, finite = build_and_solve_kernel(
             eta, a, b, self.ws, qp.H, qp.g, qp.A, self._upper, *operands)
         return qp.record_direct(exitflag, iterations, finite, _clock() - t0)
+
+    def solve_and_take(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray, stance: int,
+                       u: np.ndarray, torque: np.ndarray) -> QPResult:
+        """:meth:`solve`, then, when it found a solution, its inputs into ``u`` (stance order),
+        ``u_prev`` and ``torque`` (motor order) (:func:`take_input`; ``slack`` its slack).
+
+        One compiled call (:func:`step_kernel`) with DAQP's direct call, ``eta``, ``u`` and
+        ``torque`` always the same arrays (their addresses are kept: ``eta`` must be a view
+        of an array that outlives this object, as the controller's outputs are) and neither
+        :meth:`solve` nor :meth:`build` replaced (a profiler's timers, the bench's recorder,
+        a test's spy are honoured: then those calls, one after the other)."""
+        qp = self._qp
+        daqp_table = qp.direct_table()
+        d = self.__dict__
+        if daqp_table is None or "solve" in d or "build" in d:
+            return self._solve_then_take(eta, a, b, stance, u, torque)
+        if eta is not self._bound_eta or u is not self._bound_u or torque is not self._bound_torque:
+            self._bind_step(eta, u, torque)
+        t0 = _clock()
+        exitflag, iterations, finite, self.slack = step_kernel(a, b, self.ws, self._table,
+                                                               daqp_table, stance)
+        return qp.record_direct(exitflag, iterations, finite, _clock() - t0)
+
+    def _solve_then_take(self, eta, a, b, stance, u, torque) -> QPResult:
+        result = self.solve(eta, a, b)
+        self.slack = math.nan
+        if result.found:
+            self.slack = take_input(result.x, stance, u, self.u_prev, torque)
+        return result
+
+    def _bind_step(self, eta: np.ndarray, u: np.ndarray, torque: np.ndarray) -> None:
+        """The addresses :func:`step_kernel` reads (``S_*``), of arrays kept referenced."""
+        qp = self._qp
+        arrays = (eta, qp.H, qp.g, qp.A, self._upper, u, torque)
+        for x in arrays:
+            if x.dtype != np.float64 or not x.flags.c_contiguous:
+                raise ValueError("solve_and_take needs contiguous float64 arrays")
+        self._table = np.array([x.ctypes.data for x in arrays], dtype=np.int64)
+        self._bound_eta, self._bound_u, self._bound_torque = eta, u, torque
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        # addresses: rebuilt in the new process
+        state["_table"] = state["_bound_eta"] = state["_bound_u"] = state["_bound_torque"] = None
+        return state
 
     def vdot(self, eta: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> float:
         """V_dot under the model (a, b) for input ``u``."""

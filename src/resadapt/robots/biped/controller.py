@@ -50,7 +50,7 @@ from resadapt.control.clf import RESCLF
 from resadapt.learning import make_learner
 from resadapt.learning.step import HurwitzGainCheck, ResidualStep, trust_options
 from resadapt.robots.biped import constants as C
-from resadapt.robots.biped.clf_qp import ClfQp
+from resadapt.robots.biped.clf_qp import ClfQp, take_input
 from resadapt.robots.biped.dynamics import NominalDynamics, nominal_kernel
 from resadapt.robots.biped.gait import (
     V_ACCEL,
@@ -71,23 +71,6 @@ BIPED_CONTROLLERS = ("nominal", "residual", "oracle", "l1", "rl")
 
 # the last input in the new stance order after a touchdown: the motors keep their torques
 SWAP_LEGS = (2, 3, 0, 1)
-
-
-@numba.njit(cache=True)
-def take_input(x, stance, u, u_prev, torque):
-    """The first four entries of ``x`` become this step's input ``u`` and the QP's last input
-    ``u_prev`` (stance order), and ``torque`` (motor order); returns the slack ``x[4]`` (NaN
-    when ``x`` has only the four inputs)."""
-    for k in range(4):
-        u[k] = x[k]
-        u_prev[k] = x[k]
-    if stance == 0:
-        for k in range(4):
-            torque[k] = x[k]
-    else:  # stance order [left hip, left knee, right hip, right knee]
-        for k in range(4):
-            torque[k] = x[(k + 2) % 4]
-    return x[4] if x.shape[0] > 4 else math.nan
 
 
 @numba.njit(cache=True)
@@ -426,9 +409,9 @@ class BipedController:
         observer = self.observer
         if observer is not None:  # the learner and l1 above used the measured dy
             observer.update_in_place(out.y, out.dy, fresh)
-        result = qp.solve(out.eta, a, b)
-        if result.found:
-            self.slack = take_input(result.x, stance, self.u, qp.u_prev, self.torque)
+        # solve, and take a found solution into u, u_prev and the torques, in one call
+        if qp.solve_and_take(out.eta, a, b, stance, self.u, self.torque).found:
+            self.slack = qp.slack
             self.found = True
         else:
             self.qp_failures += 1
