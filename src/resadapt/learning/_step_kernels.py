@@ -48,50 +48,49 @@ JACOBI_RTOL = 1e-24  # converged when the off-diagonal sum of squares is below t
 # ------------------------------------------------------------------------------ the pieces
 
 @numba.njit(**_OPTS)
-def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label):
+def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label, pred):
     """Covariate and label of the held sample; False (outputs untouched) if non-finite.
 
     ``out_u = u_held * scale`` (the learner's units), ``out_label[i] = ydd[i] - (a_held u_held
     + b_held)[i]`` for the first r rows (what the nominal model got wrong). With alpha < 1 both
-    pass through the same first-order low-pass (``out_*`` hold the filter state).
+    pass through the same first-order low-pass (``out_*`` hold the filter state). ``pred``
+    (r,): work. Nothing is allocated: the values are checked first, then computed again into
+    the outputs (the same operations, so the same numbers).
     """
     rows = int(p[L.P_ROWS])
     alpha = p[L.P_ALPHA]
     m = u_held.shape[0]
-    label = np.empty(rows)
-    u = np.empty(m)
     # np.dot rounds as numpy's a @ u does (BLAS), so results do not depend on the backend
-    pred = np.dot(np.ascontiguousarray(a_held[:rows]), np.ascontiguousarray(u_held))
+    np.dot(np.ascontiguousarray(a_held[:rows]), np.ascontiguousarray(u_held), pred)
     for i in range(rows):
-        acc = (ydd[i] - pred[i]) - b_held[i]
-        if not math.isfinite(acc):
+        if not math.isfinite((ydd[i] - pred[i]) - b_held[i]):
             return False
-        label[i] = acc
     for j in range(m):
-        u[j] = u_held[j] * scale[j]
-        if not math.isfinite(u[j]):
+        if not math.isfinite(u_held[j] * scale[j]):
             return False
     if alpha < 1.0 and p[L.P_HAVE_FILTER] != 0.0:
         for i in range(rows):
-            out_label[i] += alpha * (label[i] - out_label[i])
+            out_label[i] += alpha * (((ydd[i] - pred[i]) - b_held[i]) - out_label[i])
         for j in range(m):
-            out_u[j] += alpha * (u[j] - out_u[j])
+            out_u[j] += alpha * (u_held[j] * scale[j] - out_u[j])
     else:
         for i in range(rows):
-            out_label[i] = label[i]
+            out_label[i] = (ydd[i] - pred[i]) - b_held[i]
         for j in range(m):
-            out_u[j] = u[j]
+            out_u[j] = u_held[j] * scale[j]
     p[L.P_HAVE_FILTER] = 1.0
     return True
 
 
 @numba.njit(**_OPTS)
-def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, keep_a, keep_b):
+def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, keep_a, keep_b,
+                  work):
     """Corrected model of this step; returns True when a built-in gain check failed.
 
     ``out_a = a_bar + weight * scale``, ``out_b = b_bar + bias`` on the first r rows (the
     nominal terms elsewhere); ``keep_* = a_bar, b_bar`` (the sample being formed). A failed
-    built-in check (``p[L.P_CHECK]``) applies the fallback here too.
+    built-in check (``p[L.P_CHECK]``) applies the fallback here too. ``work``: the check's
+    work, at least 3 d^2 floats.
     """
     d, m = a_bar.shape
     rows = int(p[L.P_ROWS])
@@ -107,7 +106,7 @@ def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, ke
         out_b[i] += bias[i]
         for j in range(m):
             out_a[i, j] += weight[i, j] * scale[j]
-    if not gain_passes(int(p[L.P_CHECK]), keep_a, out_a, p[L.P_RATIO]):
+    if not gain_passes(int(p[L.P_CHECK]), keep_a, out_a, p[L.P_RATIO], work):
         fall_back(out_a, keep_a, u_held, rows, out_b)
         return True
     return False
@@ -133,12 +132,13 @@ def fall_back(a, a_bar, u_held, rows, out_b):
 # ------------------------------------------------------------------------------ gain checks
 
 @numba.njit(**_OPTS)
-def gain_passes(kind, a_bar, a, ratio):
-    """The built-in gain check ``kind`` (``CHECK_*``) on the nominal and corrected gains."""
+def gain_passes(kind, a_bar, a, ratio, work):
+    """The built-in gain check ``kind`` (``CHECK_*``) on the nominal and corrected gains
+    (``work``: at least 3 n^2 floats)."""
     if kind == L.CHECK_SYMMETRIC:
-        return symmetric_gain_passes(a_bar, a, ratio)
+        return symmetric_gain_passes_in(a_bar, a, ratio, work)
     if kind == L.CHECK_HURWITZ:
-        return hurwitz_gain_passes(a_bar, a, ratio)
+        return hurwitz_gain_passes_in(a_bar, a, ratio, work)
     return True
 
 
@@ -150,10 +150,16 @@ def symmetric_gain_passes(a_bar, a, ratio):
     ``a_bar^(-1/2) a a_bar^(-1/2)`` exceeds ``ratio`` I" (a congruence), so the test is free of
     the rows' units. ``ratio = -inf``: True. Non-finite entries: False.
     """
+    return symmetric_gain_passes_in(a_bar, a, ratio, np.empty(a.shape[0] * a.shape[0]))
+
+
+@numba.njit(**_OPTS)
+def symmetric_gain_passes_in(a_bar, a, ratio, flat_work):
+    """:func:`symmetric_gain_passes` in the caller's work (at least n^2 floats)."""
     if ratio == -np.inf:
         return True
     n = a.shape[0]
-    work = np.empty((n, n))
+    work = flat_work[:n * n].reshape((n, n))
     for i in range(n):
         for j in range(n):
             v = 0.5 * ((a[i, j] - ratio * a_bar[i, j]) + (a[j, i] - ratio * a_bar[j, i]))
@@ -188,6 +194,12 @@ def hurwitz_gain_passes(a_bar, a, ratio):
     eigenvalue solver, which other sizes use. ``ratio = -inf``: True. Non-finite entries or a
     singular ``a_bar``: False.
     """
+    return hurwitz_gain_passes_in(a_bar, a, ratio, np.empty(3 * a.shape[0] * a.shape[0]))
+
+
+@numba.njit(**_OPTS)
+def hurwitz_gain_passes_in(a_bar, a, ratio, work):
+    """:func:`hurwitz_gain_passes` in the caller's work (at least 3 n^2 floats)."""
     if ratio == -np.inf:
         return True
     n = a.shape[0]
@@ -195,8 +207,13 @@ def hurwitz_gain_passes(a_bar, a, ratio):
         for j in range(n):
             if not (math.isfinite(a_bar[i, j]) and math.isfinite(a[i, j])):
                 return False
-    lu = a_bar.copy()
-    m = a.copy()
+    nn = n * n
+    lu = work[:nn].reshape((n, n))
+    m = work[nn:2 * nn].reshape((n, n))
+    for i in range(n):
+        for j in range(n):
+            lu[i, j] = a_bar[i, j]
+            m[i, j] = a[i, j]
     for k in range(n):
         p = k
         for i in range(k + 1, n):
@@ -228,7 +245,7 @@ def hurwitz_gain_passes(a_bar, a, ratio):
             if not eig[i].real > 0.0:
                 return False
         return True
-    m2 = np.zeros((4, 4))
+    m2 = work[2 * nn:2 * nn + 16].reshape((4, 4))
     for i in range(4):
         for j in range(4):
             acc = 0.0
@@ -564,7 +581,8 @@ def update_kernel(m: int, d: int, r: int):
     o_slot_a, o_slot_b = lay["slot_a"], lay["slot_b"]  # (slot 0, slot 1) offsets
     o_wo, o_bo, o_v, o_l = lay["w_own"], lay["b_own"], lay["eig_v"], lay["eig_l"]
     o_ce, o_g, o_z, o_di = lay["c_eff"], lay["g"], lay["z"], lay["dinv"]
-    o_in, o_is = lay["innov"], lay["iscale"]
+    o_in, o_is, o_cw = lay["innov"], lay["iscale"], lay["check_work"]
+    n_cw = 3 * max(d, m) ** 2
     dm = d * m
 
     def update(ydd, a_bar, b_bar, ws, f, s):
@@ -600,7 +618,7 @@ def update_kernel(m: int, d: int, r: int):
                 label = ws[o_label:o_label + r]
                 ok = 0
                 if label_sample(ydd, ws[oha:oha + dm].reshape((d, m)), ws[ohb:ohb + d], u_held,
-                                ws[o_scale:o_scale + m], p, cov, label):
+                                ws[o_scale:o_scale + m], p, cov, label, ws[o_in:o_in + r]):
                     if innovation_test(cov, label, w_use.reshape((r, m)), b_use, p,
                                        ws[o_in:o_in + r], ws[o_is:o_is + r]):
                         ok = window_step(cov, label, f, s, m, r)
@@ -623,7 +641,8 @@ def update_kernel(m: int, d: int, r: int):
         fell_back = correct_model(a_bar, b_bar, w_use.reshape((r, m)), b_use,
                                   ws[o_scale:o_scale + m], p, u_held,
                                   ws[o_a:o_a + dm].reshape((d, m)), ws[o_b:o_b + d],
-                                  ws[ofa:ofa + dm].reshape((d, m)), ws[ofb:ofb + d])
+                                  ws[ofa:ofa + dm].reshape((d, m)), ws[ofb:ofb + d],
+                                  ws[o_cw:o_cw + n_cw])
         ws[L.P_FALLBACK_NOW] = 1.0 if fell_back else 0.0
         if fell_back:
             ws[L.P_FALLBACKS] += 1.0

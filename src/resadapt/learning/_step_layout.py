@@ -60,8 +60,8 @@ def workspace_layout(m: int, d: int, r: int) -> dict:
     settings head, input scale, held input, two (a_bar, b_bar) sample slots, the corrected
     (a, b), the last covariate and label; then the trust blocks: the step's own fit (weight
     r x m, bias r), the window scatter's eigenvectors (m x m, rows) and eigenvalues, the floored
-    scatter and the solver's work blocks, the innovation (r) and its robust scale (r); ``size``
-    is the total length."""
+    scatter and the solver's work blocks, the innovation (r) and its robust scale (r), and the
+    gain check's work; ``size`` is the total length."""
     o = P_SIZE
     lay = {}
     for name, size in (("scale", m), ("u_held", m), ("slot0_a", d * m), ("slot0_b", d),
@@ -69,7 +69,7 @@ def workspace_layout(m: int, d: int, r: int) -> dict:
                        ("covariate", m), ("label", r),
                        ("w_own", r * m), ("b_own", r), ("eig_v", m * m), ("eig_l", m),
                        ("c_eff", m * m), ("g", m * m), ("z", m * r), ("dinv", m),
-                       ("innov", r), ("iscale", r)):
+                       ("innov", r), ("iscale", r), ("check_work", 3 * max(d, m) ** 2)):
         lay[name] = o
         o += size
     lay["slot_a"] = (lay["slot0_a"], lay["slot1_a"])

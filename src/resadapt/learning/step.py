@@ -337,6 +337,7 @@ class ResidualStep:
         self.label = block("label", (r,))
         self._w_own, self._b_own = block("w_own", (r, m)), block("b_own", (r,))
         self._innov, self._iscale = block("innov", (r,)), block("iscale", (r,))
+        self._check_work = block("check_work", (3 * max(d, m) ** 2,))
         self._fit_blocks = tuple(ws[lay[name]:lay[name] + size] for name, size in (
             ("eig_v", m * m), ("eig_l", m), ("c_eff", m * m), ("g", m * m), ("z", m * r),
             ("dinv", m)))
@@ -501,7 +502,7 @@ class ResidualStep:
             b_held = pred_mean - self._pred
             u_held = u_mean
         if not self._k_label(ydd, a_held, b_held, u_held, self._scale, p, self.covariate,
-                             self.label):
+                             self.label, self._innov):
             p[P_REFUSED] += 1
             return False
         weight, bias = self._parameters()
@@ -529,7 +530,8 @@ class ResidualStep:
         weight, bias = self._parameters()
         keep_a, keep_b = self._forming
         fell_back = self._k_correct(a_bar, b_bar, weight, bias, self._scale, self._p,
-                                    self.u_held, self.a, self.b, keep_a, keep_b)
+                                    self.u_held, self.a, self.b, keep_a, keep_b,
+                                    self._check_work)
         check = self._external_check
         if check is not None and not check(keep_a, self.a):
             fell_back = True
@@ -862,7 +864,7 @@ def _np_trust_fit(f, s, p, v, lam, _c_eff, _g, _z, _dinv, w_own, b_own, m, r) ->
 
 
 
-def _np_label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label) -> bool:
+def _np_label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label, _pred) -> bool:
     rows, alpha = int(p[P_ROWS]), p[P_ALPHA]
     with np.errstate(invalid="ignore", over="ignore"):
         label = ydd[:rows] - a_held[:rows] @ u_held - b_held[:rows]
@@ -880,7 +882,7 @@ def _np_label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label) ->
 
 
 def _np_correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, keep_a,
-                      keep_b) -> bool:
+                      keep_b, _work) -> bool:
     rows = int(p[P_ROWS])
     if p[P_GATE_NOMINAL] and p[P_GATED_NOW]:
         rows = 0
