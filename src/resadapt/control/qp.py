@@ -508,6 +508,12 @@ class InPlaceQPBuilder:
         return self._qp.problem
 
     @property
+    def in_place(self) -> InPlaceQP:
+        """The :class:`InPlaceQP` every solve goes through, whichever of the builder's methods
+        the controller calls: a tool that wraps its ``solve`` sees every solve."""
+        return self._qp
+
+    @property
     def result(self) -> QPResult:
         """The last solve's result."""
         return self._qp.result

@@ -548,7 +548,7 @@ class ResidualStep:
         :meth:`correct` or :meth:`update`), the sample the next step labels."""
         try:
             if self._lag is None:
-                self.u_held[:] = u
+                self.u_held[...] = u  # [...] costs about half of [:] on a small array
             else:
                 self._hold_lagged(u)
         except ValueError:

@@ -1,10 +1,12 @@
 """QP solvers side by side on QPs recorded from the closed loop of every benched robot.
 
-A robot that solves a QP exposes its QP object as ``controller.qp``; its ``solve`` returns a
+A robot that solves a QP exposes its QP object as ``controller.qp``; its solve returns a
 :class:`~resadapt.control.qp.QPResult` whose ``problem`` is the QP just solved, so recording
-needs nothing robot-specific: :func:`record_qps` wraps that object's ``solve`` for one run and
-copies every n-th ``result.problem``. Each solver then solves the same problems
-(:func:`bench_qp_family`); only the solve call is timed.
+needs nothing robot-specific: :func:`record_qps` wraps the ``solve`` of that object's
+``in_place`` QP (every solve goes through it, whichever of the object's methods the controller
+calls; an object without one: its own ``solve``) for one run and copies every n-th
+``result.problem``. Each solver then solves the same problems (:func:`bench_qp_family`); only
+the solve call is timed.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ def record_qps(robot: str, duration_s: float, limit: int,
         qp = qp_object(built)
         if qp is None:
             return
+        qp = getattr(qp, "in_place", qp)
         solve = qp.solve
         every = max(1, round(duration_s / built.control_period_s) // limit)
         count = [0]
