@@ -173,3 +173,19 @@ def test_fused_solve_and_take_equals_solve_then_take_input():
         for x, y in ((u, u_ref), (torque, torque_ref), (qp.u_prev, other.u_prev)):
             np.testing.assert_array_equal(x, y)
     assert qp._table is not None  # the fused call was the one made
+
+
+def test_model_call_through_kept_addresses_equals_the_array_call():
+    """The robot passes the same reading arrays every step, whose addresses the controller
+    keeps (model_table_kernel); a caller passing new arrays each step gets model_kernel on
+    them: the same torques."""
+    kept, fresh = make(), make()
+    for _ in range(300):
+        q, qd = fresh.data.qpos.copy(), fresh.data.qvel.copy()
+        kept.control()
+        torque = fresh.controller.update(q, qd).copy()
+        fresh.data.ctrl[:] = torque
+        np.testing.assert_array_equal(kept.data.ctrl, torque)
+        kept.advance()
+        fresh.advance()
+    assert kept.controller._bound_q is kept._qpos and fresh.controller._bound_q is None

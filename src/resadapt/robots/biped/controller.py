@@ -51,11 +51,12 @@ from resadapt.learning import make_learner
 from resadapt.learning.step import HurwitzGainCheck, ResidualStep, trust_options
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.clf_qp import ClfQp, take_input
-from resadapt.robots.biped.dynamics import NominalDynamics, nominal_kernel
+from resadapt.robots.biped.dynamics import W_SIZE, NominalDynamics, nominal_kernel
 from resadapt.robots.biped.gait import (
     V_ACCEL,
     V_JAC_Y,
     V_JY_DQD,
+    V_SIZE,
     Gait,
     VirtualConstraints,
     load_gait,
@@ -66,6 +67,7 @@ from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.robots.biped.speed import OverspeedLimiter
 from resadapt.robots.biped.stance_residual import WindowRestore
 from resadapt.robots.spec import check_controller
+from resadapt.sim.mujoco_c import f64_array
 
 BIPED_CONTROLLERS = ("nominal", "residual", "oracle", "l1", "rl")
 
@@ -84,6 +86,25 @@ def model_kernel(q, qd, stance, fresh, alpha, outputs_ws, nominal_ws, table):
     nominal_kernel(q, qd, stance, outputs_ws[V_JAC_Y:V_JY_DQD].reshape((4, q.shape[0])),
                    outputs_ws[V_JY_DQD:V_ACCEL], nominal_ws, table)
     return s, ready
+
+
+# the addresses model_table_kernel reads, after the nominal model's table: the reading q, qd,
+# the outputs' workspace, the Bezier coefficients (4 x cols), the nominal model's workspace
+M_Q, M_QD, M_OUTPUTS, M_ALPHA, M_COLS, M_NOMINAL = range(6)
+
+
+@numba.njit(cache=True)
+def model_table_kernel(stance, fresh, table, first):
+    """:func:`model_kernel` on arrays read through their addresses in ``table`` (from
+    ``first`` on, ``M_*``; the nominal model's MuJoCo table before it): one argument array
+    instead of six."""
+    nq = C.NQ
+    q = f64_array(table[first + M_Q], nq)
+    qd = f64_array(table[first + M_QD], nq)
+    cols = table[first + M_COLS]
+    alpha = f64_array(table[first + M_ALPHA], 4 * cols).reshape((4, cols))
+    return model_kernel(q, qd, stance, fresh, alpha, f64_array(table[first + M_OUTPUTS], V_SIZE),
+                        f64_array(table[first + M_NOMINAL], W_SIZE), table)
 
 
 class SpanAcceleration:
@@ -311,6 +332,10 @@ class BipedController:
         self.span = SpanAcceleration(n_span) if residual is not None and n_span > 1 else None
         hz = velocity_observer_hz(config)
         self.observer = OutputObserver(hz) if hz > 0.0 else None
+        # model_terms' reading arrays: the last seen, and those whose addresses it keeps
+        self._last_q = self._last_qd = None
+        self._bound_q = self._bound_qd = self._bound_alpha = self._model_table = None
+        self._model_first = 0
 
     def torques_into(self, motors: np.ndarray) -> None:
         """From now on write the motor torques straight into ``motors`` (4, float64; e.g. the
@@ -360,9 +385,31 @@ class BipedController:
         if nominal.table is None:
             out.update(q, qd, self.stance, fresh)
             return nominal.terms(q, qd, self.stance, out.jac_y, out.jy_dqd)
+        if q is self._bound_q and qd is self._bound_qd and out.alpha is self._bound_alpha:
+            out.s, out.ydd_ready = model_table_kernel(self.stance, fresh, self._model_table,
+                                                      self._model_first)
+            return nominal.a, nominal.b
+        if q is self._last_q and qd is self._last_qd:  # the same arrays again: keep them
+            self._bind_model(q, qd)
+        self._last_q, self._last_qd = q, qd
         out.s, out.ydd_ready = model_kernel(q, qd, self.stance, fresh, out.alpha, out.ws,
                                             nominal.ws, nominal.table)
         return nominal.a, nominal.b
+
+    def _bind_model(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Keep the addresses of the reading arrays (a robot passes the same ones every
+        step) and of the parts' arrays for :func:`model_table_kernel`; the arrays are kept
+        referenced, and checked by identity every step."""
+        out, nominal = self.outputs, self.nominal
+        arrays = (q, qd, out.ws, out.alpha, out.ws, nominal.ws)  # M_COLS's slot: filled below
+        if any(x.dtype != np.float64 or not x.flags.c_contiguous for x in arrays) or (
+                q.shape != (C.NQ,) or qd.shape != (C.NQ,) or out.alpha.shape[0] != 4):
+            return
+        extra = [x.ctypes.data for x in arrays]
+        extra[M_COLS] = out.alpha.shape[1]
+        self._model_first = nominal.table.shape[0]
+        self._model_table = np.concatenate([nominal.table, np.array(extra, dtype=np.int64)])
+        self._bound_q, self._bound_qd, self._bound_alpha = q, qd, out.alpha
 
     def learn_and_correct(self, fresh: bool, a_bar: np.ndarray,
                           b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
