@@ -78,3 +78,26 @@ def test_the_step_solves_through_the_qp_objects_solve():
     problems = record_qps("quadruped", 0.1, 10, solve_times_s=times)
     assert len(problems) == 10 and len(times) == 50
     assert all(p.H.shape == (12, 12) for p in problems)
+
+
+@pytest.mark.parametrize("fz_min", [10.8, 2000.0], ids=["solvable", "infeasible"])
+def test_one_call_build_and_solve_equals_build_then_solve(fz_min):
+    """The stance QP given the state builds and solves in one compiled call; given the arrays,
+    in two. Same problem, solution (or fallback), status and iterations."""
+    from resadapt.robots.quadruped.stance_qp import StanceForceQP
+
+    robot = SPEC.build(SPEC.default_config(), "residual", 0)
+    run_loop(robot, 0.1)
+    ctrl, state = robot.controller, robot.estimator.state
+    one, two = (StanceForceQP((1, 1, 1, 10, 10, 1), 1e-4, 0.45, fz_min, 1080.0, 108.0, 33.5)
+                for _ in range(2))
+    assert one._qp.direct_operands() is not None  # the one-call path is the one tested
+    contact = ctrl.gait.in_stance
+    r1 = one.solve(ctrl.a, ctrl.b, state, contact, ctrl.pdd_des).copy()
+    r2 = two.solve(ctrl.a, ctrl.b, state.foot_world, contact, ctrl.pdd_des, state.jac,
+                   state.rot).copy()
+    assert (r1.found, r1.status, r1.iterations) == (r2.found, r2.status, r2.iterations)
+    assert r1.found == (fz_min < 100.0)
+    np.testing.assert_array_equal(one.forces, two.forces)
+    for name in ("H", "g", "A", "bupper", "blower"):
+        np.testing.assert_array_equal(getattr(one._qp, name), getattr(two._qp, name))

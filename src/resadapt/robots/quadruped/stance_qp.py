@@ -28,10 +28,18 @@ A failed solve returns ``found=False`` and the nominal weight split over the sta
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from numba import njit
 
-from resadapt.control.qp import InPlaceQP, InPlaceQPBuilder, QPResult, QuadraticProgram
+from resadapt.control.qp import (
+    InPlaceQP,
+    InPlaceQPBuilder,
+    QPResult,
+    QuadraticProgram,
+    daqp_call,
+)
 from resadapt.errors import ConfigError, ShapeError
 
 from .estimator import state_views
@@ -157,6 +165,18 @@ def fill_stance_qp_at(a, b, state, contact, pdd_des, qbuf, out_h, out_g, out_a, 
                    out_g, out_a, out_bu, out_bl)
 
 
+@njit(cache=True)
+def fill_and_solve_at(a, b, state, contact, pdd_des, qbuf, out_h, out_g, out_a, out_bu, out_bl,
+                      addresses, result_words, x):
+    """:func:`fill_stance_qp_at`, then DAQP on the QP just built
+    (:func:`~resadapt.control.qp.daqp_call`): (exit flag, iterations, x finite)."""
+    fill_stance_qp_at(a, b, state, contact, pdd_des, qbuf, out_h, out_g, out_a, out_bu, out_bl)
+    return daqp_call(addresses, result_words, x)
+
+
+_clock = time.perf_counter
+
+
 def friction_rows(mu: float) -> np.ndarray:
     """A (16, 12) with A f <= 0 the friction pyramid: +-f_x - mu f_z <= 0, +-f_y - mu f_z <= 0."""
     a = np.zeros((16, 12))
@@ -227,9 +247,25 @@ class StanceForceQP(InPlaceQPBuilder):
 
     def solve(self, a, b, r_world, contact, pdd_des, jac=None, rot=None) -> QPResult:
         """Build (see :meth:`build`: ``r_world`` may be the state) and solve; on failure
-        ``forces`` holds the fallback (weight over stance feet)."""
-        self.build(a, b, r_world, contact, pdd_des, jac, rot)
-        result = self._qp.solve()
+        ``forces`` holds the fallback (weight over stance feet).
+
+        Given the state and DAQP's direct call (:meth:`InPlaceQP.direct_operands`), both are
+        one compiled call (:func:`fill_and_solve_at`; ``result.solve_time_s`` then times that
+        call, the build included). A replaced ``build`` (a profiler's timer, a test's spy) is
+        honoured: then :meth:`build` and the QP's own ``solve``, one after the other.
+        """
+        qp = self._qp
+        operands = None
+        if r_world.__class__ is not np.ndarray and "build" not in self.__dict__:
+            operands = qp.direct_operands()
+        if operands is None:
+            self.build(a, b, r_world, contact, pdd_des, jac, rot)
+            result = qp.solve()
+        else:
+            t0 = _clock()
+            exitflag, iterations, finite = fill_and_solve_at(
+                a, b, r_world.buf, contact, pdd_des, self.buf, *self._outputs, *operands)
+            result = qp.record_direct(exitflag, iterations, finite, _clock() - t0)
         if not result.found:
             self.fallback(contact)
         elif result.x is not self.forces:  # DAQP's wrapper returns its own array
