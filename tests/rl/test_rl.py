@@ -102,6 +102,25 @@ def test_rabbit_episode_ends_on_a_fall_or_after_its_walking_steps():
     assert infos[-1]["walking_steps"] == 1 and infos[-1]["fall_reason"] is None
 
 
+def test_rabbit_no_touchdown_for_max_step_s_is_a_fall():
+    """The first touchdown comes at ~0.38 s: a 0.2 s limit ends the episode at 0.2 s."""
+    env = gym.make(resadapt.rl.RABBIT_ENV_ID, scenario="nominal", max_step_s=0.2)
+    _, infos, _ = rollout(env, 1000, np.zeros(4))
+    assert len(infos) == 201 and "no touchdown" in infos[-1]["fall_reason"]
+
+
+def test_rabbit_normalized_observation_is_the_scaled_state():
+    from resadapt.robots.biped.policy import OBS_CENTER, OBS_SCALE, observe
+
+    raw = gym.make(resadapt.rl.RABBIT_ENV_ID, scenario="mass2x", normalize_obs=False)
+    scaled = gym.make(resadapt.rl.RABBIT_ENV_ID, scenario="mass2x", normalize_obs=True)
+    o_raw, _ = raw.reset(seed=0)
+    o_scaled, _ = scaled.reset(seed=0)
+    d = raw.unwrapped.robot.data
+    np.testing.assert_array_equal(o_raw, observe(d.qpos, d.qvel, 0))
+    np.testing.assert_allclose(o_scaled, (o_raw - OBS_CENTER) / OBS_SCALE)
+
+
 def test_rabbit_backward_motion_is_a_fall():
     env = gym.make(resadapt.rl.RABBIT_ENV_ID, scenario="nominal")
     env.reset(seed=0)
@@ -111,7 +130,8 @@ def test_rabbit_backward_motion_is_a_fall():
 
 
 @pytest.mark.parametrize("key,value", [("action_scale", 0.0), ("penalty_clip", -1.0),
-                                       ("max_walking_steps", 0), ("torque_wieght", 1.0)])
+                                       ("max_walking_steps", 0), ("torque_wieght", 1.0),
+                                       ("max_step_s", 0.0), ("max_step_s", float("nan"))])
 def test_rabbit_bad_settings_raise_config_error(key, value):
     with pytest.raises(ResadaptError):  # ConfigError, UnknownChoiceError for the typo
         gym.make(resadapt.rl.RABBIT_ENV_ID, scenario="mass2x", **{key: value})
@@ -179,6 +199,23 @@ def test_a_saved_policy_loads_and_drives_the_rl_controller(trained):
     c = outcome.robot.controller
     assert outcome.summary["survived_s"] == pytest.approx(0.2)
     np.testing.assert_allclose(c.u, np.clip(c.u_qp + 20.0 * c.action, -150, 150))
+
+
+def test_the_numpy_policy_is_the_sb3_deterministic_action(trained):
+    """The rl controller's numpy forward pass (observation scaling, gSDE's mean) equals
+    stable-baselines3's own deterministic prediction."""
+    from stable_baselines3 import PPO
+
+    from resadapt.robots.biped.policy import OBS_CENTER, OBS_SCALE
+
+    path = trained / "a" / "policy.zip"
+    policy, model = load_policy(path), PPO.load(str(path), device="cpu")
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        obs = OBS_CENTER + OBS_SCALE * rng.normal(size=13)
+        expect, _ = model.predict((obs - OBS_CENTER) / OBS_SCALE if policy.normalize_obs
+                                  else obs, deterministic=True)
+        np.testing.assert_allclose(policy(obs), expect, rtol=1e-5, atol=1e-6)
 
 
 def test_the_shipped_policy_loads():

@@ -44,7 +44,7 @@ from resadapt.rl.settings import RabbitEnvConfig
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.gait import load_gait
-from resadapt.robots.biped.policy import OBS_SIZE, PolicyController, observe
+from resadapt.robots.biped.policy import OBS_CENTER, OBS_SCALE, OBS_SIZE, PolicyController, observe
 from resadapt.robots.biped.robot import BipedRobot
 from resadapt.sim.loop import divergence
 
@@ -94,13 +94,16 @@ class RabbitCLFQPEnv(gym.Env):
         self._v = controller.qp.V
         self._rate = controller.qp.clf.rate
         self._periods = 0
+        self._step_start = 0  # the period of the last touchdown (or the start)
         return self._observe(), {"V": self._v, "walking_steps": 0}
 
     def _observe(self) -> np.ndarray:
         r = self.robot
         # a diverged state's observation ends its episode; keep it finite for the learner
-        return np.nan_to_num(observe(r.data.qpos, r.data.qvel, self.controller.stance),
-                             nan=0.0, posinf=1e3, neginf=-1e3)
+        obs = observe(r.data.qpos, r.data.qvel, self.controller.stance)
+        if self.settings.normalize_obs:
+            obs = (obs - OBS_CENTER) / OBS_SCALE
+        return np.nan_to_num(obs, nan=0.0, posinf=1e3, neginf=-1e3)
 
     def _fall(self) -> str | None:
         r = self.robot
@@ -113,6 +116,8 @@ class RabbitCLFQPEnv(gym.Env):
             return f"hip height {z:.2f} m below {s.min_hip_height_m} m"
         if vx < -s.max_backward_mps:
             return f"hip moving backwards at {-vx:.2f} m/s (> {s.max_backward_mps} m/s)"
+        if (self._periods - self._step_start) * self.dt > s.max_step_s + 1e-9:
+            return f"no touchdown for {s.max_step_s:g} s"
         return None
 
     def step(self, action):
@@ -135,6 +140,8 @@ class RabbitCLFQPEnv(gym.Env):
             if fall is None:
                 r.control()  # the controller's step at x_{k+1}: touchdown, u_QP, V
             impact = r.n_impacts != impacts
+            if impact:
+                self._step_start = self._periods
             any_impact |= impact
             v_after = c.qp.V if fall is None else v_before
             vdot = (v_after - v_before) / self.dt

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from resadapt.errors import ConfigError
@@ -17,10 +18,13 @@ class RabbitEnvConfig:
         default=20.0, metadata={"help": "torque per unit action, added to the QP's [N m]"})
     action_repeat: int = field(
         default=1, metadata={"help": "control periods each action is held (1: every 1 ms)"})
+    normalize_obs: bool = field(
+        default=True, metadata={"help": "observation scaled by a fixed center and spread "
+                                         "(robots/biped/policy.py OBS_CENTER, OBS_SCALE)"})
     torque_weight: float = field(
-        default=1e-4, metadata={"help": "reward weight w_u on |u|^2 [1/(N m)^2]"})
+        default=2e-7, metadata={"help": "reward weight w_u on |u|^2 [1/(N m)^2]"})
     clf_weight: float = field(
-        default=0.1, metadata={"help": "reward weight w_v on max(0, Vdot + c V) [s]"})
+        default=2e-4, metadata={"help": "reward weight w_v on max(0, Vdot + c V) [s]"})
     alive_bonus: float = field(
         default=2.0, metadata={"help": "reward per control period not fallen"})
     penalty_clip: float = field(
@@ -30,12 +34,21 @@ class RabbitEnvConfig:
         default=10, metadata={"help": "episode truncated after this many touchdowns"})
     max_episode_s: float = field(
         default=8.0, metadata={"help": "episode truncated after this long [s]"})
+    max_step_s: float = field(
+        default=math.inf, metadata={"help": "fall: no touchdown for this long [s] (a robot "
+                                            "standing still); inf = no limit"})
     min_hip_height_m: float = field(
         default=0.4, metadata={"help": "fall: hip below this [m] (the plant's own 0.5 m too)"})
     max_backward_mps: float = field(
         default=0.5, metadata={"help": "fall: hip moving backwards faster than this [m/s]"})
 
     validate_action_scale = validate_max_episode_s = staticmethod(rules.positive)
+
+    @staticmethod
+    def validate_max_step_s(value: float, key: str) -> None:
+        if not value > 0.0:  # inf allowed (no limit); NaN refused
+            raise ConfigError(f"bad value {value!r} for {key}; expected a number > 0 or inf")
+
     validate_torque_weight = validate_clf_weight = staticmethod(rules.non_negative)
     validate_alive_bonus = validate_min_hip_height_m = staticmethod(rules.non_negative)
     validate_penalty_clip = validate_max_backward_mps = staticmethod(rules.positive)
@@ -55,12 +68,24 @@ class PpoConfig:
     clip_range: float = field(default=0.2, metadata={"help": "PPO ratio clip"})
     ent_coef: float = field(default=0.0, metadata={"help": "entropy bonus weight"})
     log_std_init: float = field(
-        default=-1.0, metadata={"help": "initial log std of the Gaussian action (unit action)"})
+        default=-2.0, metadata={"help": "initial log std of the Gaussian action (unit action; "
+                                           "with gSDE: of the noise weights)"})
     hidden: int = field(default=64, metadata={"help": "units per hidden layer (two, tanh)"})
+    use_sde: bool = field(
+        default=True, metadata={"help": "state-dependent exploration (gSDE): noise a function "
+                                         "of the state, held for sde_sample_freq samples"})
+    sde_sample_freq: int = field(
+        default=-1, metadata={"help": "gSDE: samples between new noise matrices (-1: once "
+                                      "per rollout)"})
 
     validate_learning_rate = validate_clip_range = staticmethod(rules.positive)
     validate_ent_coef = staticmethod(rules.non_negative)
     validate_n_epochs = validate_hidden = staticmethod(rules.at_least_one)
+
+    @staticmethod
+    def validate_sde_sample_freq(value: int, key: str) -> None:
+        if value == 0 or value < -1:
+            raise ConfigError(f"bad value {value!r} for {key}; expected -1 or an integer >= 1")
 
     @staticmethod
     def validate_n_steps(value: int, key: str) -> None:

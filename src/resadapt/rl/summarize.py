@@ -3,7 +3,9 @@ training folders ``DIR/seed*/`` of ``make rl-baseline``.
 
 1. Learning curve per seed: the first checkpoint whose deterministic policy walks the
    evaluation run (20 s of mass2x), and the last checkpoint's result.
-2. Overfitting (paper IV-A): the first seed's final policy on every biped scenario, 20 s.
+2. Overfitting (paper IV-A): the first seed's policy on every biped scenario, 20 s: its
+   first checkpoint that walked mass2x (the policy the paper's claims are about: "after
+   20,000 samples it walks"), or its final policy if none did.
 3. Fig. 3's metrics on mass2x, 20 s: nominal, residual, rl (that policy), oracle
    (:mod:`resadapt.robots.biped.fig3`).
 
@@ -33,9 +35,10 @@ def learning_table(root: Path) -> tuple[str, Path | None]:
         rows = list(csv.DictReader(curve.open()))
         if not rows:
             continue
-        if first_policy is None and (d / "policy.zip").is_file():
-            first_policy = d / "policy.zip"
         walked = next((r["samples"] for r in rows if int(r["walked"])), "none")
+        if first_policy is None and (d / "policy.zip").is_file():
+            ckpt = d / "checkpoints" / f"ckpt_{walked}.zip"
+            first_policy = ckpt if ckpt.is_file() else d / "policy.zip"
         last = rows[-1]
         result = ("walked" if int(last["walked"]) else
                   f"fell at {float(last['eval_survived_s']):.2f} s ({last['eval_fall_reason']})")
@@ -44,6 +47,34 @@ def learning_table(root: Path) -> tuple[str, Path | None]:
         lines.append(f"| {seed} | {last['samples']} | {walked} | {result} | "
                      f"{float(returns[0]):.0f} / {float(returns[-1]):.0f} |")
     return "\n".join(lines), first_policy
+
+
+def survival_table(root: Path) -> str:
+    """Each checkpoint's deterministic survival [s] on the training plant, one row per seed
+    (W: walked the evaluation run; S: upright but stalled)."""
+    curves = {}
+    for d in sorted(root.glob("seed*")):
+        path = d / "curve.csv"
+        if path.is_file():
+            curves[d.name] = {int(r["samples"]): r for r in csv.DictReader(path.open())}
+    columns = sorted({n for rows in curves.values() for n in rows})
+    if not columns:
+        return ""
+    lines = ["| samples | " + " | ".join(str(n) for n in columns) + " |",
+             "|---|" + "---|" * len(columns)]
+    for name, rows in curves.items():
+        cells = []
+        for n in columns:
+            r = rows.get(n)
+            if r is None:
+                cells.append("")
+            elif int(r["walked"]):
+                cells.append("W")
+            else:
+                t = float(r["eval_survived_s"])
+                cells.append("S" if not r["eval_fall_reason"] else f"{t:.2f}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def overfitting_table(policy: Path) -> str:
@@ -70,11 +101,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     root = Path(argv[0])
     learning, policy = learning_table(root)
-    parts = ["## Learning curve (mass2x)", "", learning, ""]
+    parts = ["## Learning curve (mass2x)", "", learning, "",
+             "Survival of each checkpoint's deterministic policy [s] (W: walked 20 s; "
+             "S: upright 20 s but stalled):", "", survival_table(root), ""]
     if policy is None:
         print(f"summarize: no trained policy under {root}/seed*/", file=sys.stderr)
         return 2
     parts += ["## Overfitting", "", overfitting_table(policy), ""]
+    print(f"summarize: the rl policy of sections 2-3: {policy}", file=sys.stderr)
     rows, series, skipped = compare("mass2x", 20.0, sets={"rl.policy": str(policy)})
     parts += ["## Fig. 3 metrics (mass2x, 20 s)", "", markdown_table(rows), ""]
     parts += [f"{c} left out: {why}" for c, why in skipped.items()]

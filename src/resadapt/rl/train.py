@@ -2,9 +2,9 @@
 
 Writes into ``--out``:
 
-- ``policy.zip`` (the PPO model after the last update) and ``policy.json`` (its action
-  scale, observation layout, scenario, samples): what ``--set rl.policy=DIR/policy.zip``
-  loads;
+- ``policy.zip`` (the PPO model after the last update) and ``policy.json`` (the command
+  that trains it, its action scale and repeat, observation layout and scaling, scenario,
+  samples): what ``--set rl.policy=DIR/policy.zip`` loads;
 - ``curve.csv``: one row per checkpoint: ``samples`` (plant transitions so far),
   ``episodes``, ``mean_return`` (of the training episodes ended since the last checkpoint;
   stochastic policy), ``eval_survived_s`` and ``walked`` (the checkpoint's deterministic
@@ -46,17 +46,27 @@ def resolve_train_config(sets: dict[str, Any] | None) -> TrainConfig:
     return apply_overrides(TrainConfig(), sets or {})
 
 
+def train_command_line(scenario: str, samples: int, seed: int,
+                       sets: dict[str, Any] | None) -> str:
+    """The ``resadapt train rl`` command that trains this policy (``--out`` left to the user)."""
+    extra = "".join(f" --set {k}={v}" for k, v in (sets or {}).items())
+    return f"resadapt train rl --scenario {scenario} --samples {samples} --seed {seed}{extra}"
+
+
 def write_policy(model, path: Path, config: TrainConfig, scenario: str, samples: int,
-                 seed: int) -> Path:
-    """Save ``model`` at ``path`` (a .zip) with its metadata beside it."""
+                 seed: int, sets: dict[str, Any] | None = None) -> Path:
+    """Save ``model`` at ``path`` (a .zip) with its metadata beside it (``sets``: the
+    command's ``--set`` keys, written into the command that reproduces it)."""
     model.save(str(path))
     write_json(metadata_path(path), {
         "action_scale": config.env.action_scale,
         "action_repeat": config.env.action_repeat,
+        "normalize_obs": config.env.normalize_obs,
         "observation": OBSERVATION,
         "scenario": scenario,
         "samples": int(samples),
         "seed": int(seed),
+        "command": train_command_line(scenario, samples, seed, sets),
     })
     return path
 
@@ -148,6 +158,7 @@ def train(scenario: str, samples: int, seed: int, out: Path, sets: dict[str, Any
             "MlpPolicy", env, learning_rate=p.learning_rate, n_steps=p.n_steps,
             batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=p.gamma,
             gae_lambda=p.gae_lambda, clip_range=p.clip_range, ent_coef=p.ent_coef,
+            use_sde=p.use_sde, sde_sample_freq=p.sde_sample_freq,
             policy_kwargs={"net_arch": [p.hidden, p.hidden], "log_std_init": p.log_std_init,
                            "activation_fn": torch.nn.Tanh},
             seed=seed, device="cpu", verbose=0,
@@ -167,7 +178,7 @@ def train(scenario: str, samples: int, seed: int, out: Path, sets: dict[str, Any
 
     def checkpoint(n: int, returns: list[float]) -> None:
         path = write_policy(model, out / "checkpoints" / f"ckpt_{n}.zip", config, scenario, n,
-                            seed)
+                            seed, sets)
         ev = evaluate(path, scenario, config.eval_duration_s)
         mean_return = sum(returns) / len(returns) if returns else float("nan")
         wall = wall_before + time.perf_counter() - t0

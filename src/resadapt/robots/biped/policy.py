@@ -41,6 +41,17 @@ _Q_LEFT = np.array([1, 2, 5, 6, 3, 4])
 _QD_RIGHT = np.array([0, 1, 2, 3, 4, 5, 6])
 _QD_LEFT = np.array([0, 1, 2, 5, 6, 3, 4])
 
+# Fixed observation scaling (``env.normalize_obs``): (obs - OBS_CENTER) / OBS_SCALE. Measured:
+# the mean and the standard deviation of each observation over 2 s of the nominal controller
+# walking the nominal plant (rounded; the standard deviations of z, pitch and the stance knee
+# raised to 0.02 rad/m, of the rates to 0.2/s, so no input is amplified beyond 50x). Raw,
+# the 4 rad/s swing rates vary 300x more than the torso pitch and the hip height, the two
+# a fall shows in first, and a randomly initialised network barely sees those two.
+OBS_CENTER = np.array([0.771, 0.197, -0.464, 0.505, -0.523, 0.905,
+                       0.726, 0.002, -0.005, 0.918, 0.021, -0.89, 0.045])
+OBS_SCALE = np.array([0.02, 0.02, 0.091, 0.02, 0.189, 0.226,
+                      0.2, 0.2, 0.26, 0.366, 0.66, 1.639, 4.142])
+
 # The shipped policy (``resadapt train rl``; the command is in docs/rl.md).
 DEFAULT_POLICY = Path(__file__).parent / "data" / "rl_mass2x_policy.zip"
 
@@ -61,12 +72,14 @@ def observe(q: np.ndarray, qd: np.ndarray, stance: int, out: np.ndarray | None =
 
 class Policy:
     """A tanh MLP's deterministic action in numpy: ``clip(W_n tanh(... tanh(W_1 o + b_1)) +
-    b_n, -1, 1)``. ``layers``: (weight, bias) pairs, hidden layers first; ``action_scale``
-    [N m] per unit action; ``action_repeat`` control periods each action is held (as in
-    training); ``source`` where it came from (shown in errors)."""
+    b_n, -1, 1)`` (``o`` scaled by :data:`OBS_CENTER`, :data:`OBS_SCALE` first when
+    ``normalize_obs``, as in training). ``layers``: (weight, bias) pairs, hidden layers
+    first; ``action_scale`` [N m] per unit action; ``action_repeat`` control periods each
+    action is held (as in training); ``source`` where it came from (shown in errors)."""
 
     def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], action_scale: float,
-                 source: str = "", action_repeat: int = 1):
+                 source: str = "", action_repeat: int = 1, normalize_obs: bool = False):
+        self.normalize_obs = bool(normalize_obs)
         self.layers = [(np.ascontiguousarray(w, dtype=float), np.asarray(b, dtype=float))
                        for w, b in layers]
         self.action_scale = float(action_scale)
@@ -78,7 +91,7 @@ class Policy:
                               f"{OBS_SIZE} to 4")
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        h = obs
+        h = (obs - OBS_CENTER) / OBS_SCALE if self.normalize_obs else obs
         for w, b in self.layers[:-1]:
             h = np.tanh(w @ h + b)
         w, b = self.layers[-1]
@@ -86,7 +99,7 @@ class Policy:
 
 
 def policy_from_sb3(model, action_scale: float, source: str = "",
-                    action_repeat: int = 1) -> Policy:
+                    action_repeat: int = 1, normalize_obs: bool = False) -> Policy:
     """The deterministic part of a stable-baselines3 ``ActorCriticPolicy`` with a tanh MLP
     (``model``: the PPO model or its ``policy``) as a numpy :class:`Policy`."""
     import torch
@@ -101,7 +114,7 @@ def policy_from_sb3(model, action_scale: float, source: str = "",
         elif not isinstance(m, torch.nn.Tanh):
             raise ConfigError(f"policy {source}: layer {type(m).__name__} is not supported "
                               "(a tanh MLP is)")
-    return Policy(layers, action_scale, source, action_repeat)
+    return Policy(layers, action_scale, source, action_repeat, normalize_obs)
 
 
 def metadata_path(policy_path: Path) -> Path:
@@ -120,6 +133,7 @@ def load_policy(path: str | Path = "") -> Policy:
         meta = json.loads(meta_file.read_text())
         scale = float(meta["action_scale"])
         repeat = int(meta.get("action_repeat", 1))
+        normalize = bool(meta.get("normalize_obs", False))
         layout = meta["observation"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ConfigError(f"rl.policy {str(path)!r}: its metadata {meta_file.name} is missing "
@@ -138,7 +152,7 @@ def load_policy(path: str | Path = "") -> Policy:
         detail = " ".join(str(exc).split())[:120] or type(exc).__name__
         raise ConfigError(f"rl.policy {str(path)!r} is not a stable-baselines3 PPO model: "
                           f"{detail}") from exc
-    return policy_from_sb3(model, scale, str(path), repeat)
+    return policy_from_sb3(model, scale, str(path), repeat, normalize)
 
 
 class PolicyController(BipedController):
