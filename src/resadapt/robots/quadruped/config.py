@@ -254,6 +254,12 @@ class QuadrupedConfig:
         metadata={"help": "units of the learner's covariate u = G f: fx,fy,fz [N], mx,my,mz "
                           "[N m]; the ridge acts as ridge * unit^2 per column"},
     )
+    roll_unit: float = field(
+        default=0.0,
+        metadata={"help": "learn the roll row in a window of its own, with the roll moment in "
+                          "this unit [N m] (other columns: covariate_scale); 0 = the roll row "
+                          "shares the window"},
+    )
     substeps: int = field(default=2, metadata={"help": "physics steps per 2 ms control step"})
     gains: StanceGains = field(default_factory=StanceGains)
     gait: GaitConfig = field(default_factory=GaitConfig)
@@ -288,6 +294,7 @@ class QuadrupedConfig:
                 f"bad value {value!r} for {key}; expected an integer in [1, {MAX_SUBSTEPS}]")
 
     validate_friction = validate_height = staticmethod(rules.positive)
+    validate_roll_unit = staticmethod(rules.non_negative)
     validate_sensor_noise = staticmethod(rules.non_negative)
 
     validate_torque_limit = staticmethod(rules.torque_limit)

@@ -414,7 +414,7 @@ def imu_labels(config: QuadrupedConfig) -> bool:
     return config.label_source == "imu"
 
 
-def _residual_step(config: QuadrupedConfig) -> ResidualStep:
+def _residual_step(config: QuadrupedConfig):
     """The online residual of the single-rigid-body model: 6 wrench inputs, 6 accelerations,
     learned on all 6 rows or (``learn="linear"``) the 3 linear ones; the learner's inputs in
     ``covariate_scale`` units; the gain check ``sym(a - min_gain_ratio a_bar)`` positive
@@ -425,7 +425,8 @@ def _residual_step(config: QuadrupedConfig) -> ResidualStep:
     the difference of a Kalman estimate (``label_source=difference``), a moving average over
     ``estimator_window`` steps, is that window's mean acceleration, paired with the mean
     input and nominal prediction of the same steps; the exact twist's difference is the
-    last step's."""
+    last step's. ``roll_unit`` > 0 (all rows learned): the roll row in a window of its own,
+    with the roll moment in that unit (:class:`.roll_split.RollSplitResidual`)."""
     rows = 3 if config.learn == "linear" else 6
     input_lag = config.delay.input_lag(CONTROL_PERIOD_S)
     average = 1
@@ -433,10 +434,26 @@ def _residual_step(config: QuadrupedConfig) -> ResidualStep:
         input_lag += imu_input_lag(int(config.substeps))
     elif config.estimator == "kalman":
         average = config.estimator_window
+    scale = np.array(config.covariate_scale, dtype=float)
+    check = SymmetricGainCheck(config.min_gain_ratio)
+    if config.roll_unit > 0.0 and rows == 6:
+        from .roll_split import ROLL, RollSplitResidual
+
+        roll_scale = scale.copy()
+        roll_scale[ROLL] = config.roll_unit
+
+        def step(n_rows, units):
+            return ResidualStep(make_learner(config.learner, 6, n_rows), 6, 6,
+                                learned_rows=n_rows, input_scale=1.0 / units,
+                                label_average=average, input_lag=input_lag,
+                                **trust_options(config.learner))
+
+        # the roll step sees the rows in roll_split.ROLL_ROWS order (roll first), u as it is
+        return RollSplitResidual(step(5, scale), step(1, roll_scale), check)
     return ResidualStep(
         make_learner(config.learner, 6, rows), 6, 6, learned_rows=rows,
-        input_scale=1.0 / np.array(config.covariate_scale, dtype=float),
-        gain_check=SymmetricGainCheck(config.min_gain_ratio),
+        input_scale=1.0 / scale,
+        gain_check=check,
         label_average=average,
         input_lag=input_lag,
         **trust_options(config.learner),
