@@ -2,8 +2,8 @@
 
     PYTHONPATH=src MUJOCO_GL=egl python docs/results/roll/figure.py [OUT_DIR]
 
-Runs the residual on the A1 with 12 kg (ground truth, 6 s) twice, with the roll moment's
-covariate unit 1.5 N m (the default) and 0.2 N m (the opt-in setting), records per step the QP's
+Runs the residual on the A1 with 12 kg (ground truth, 6 s) twice, with the defaults and with
+the roll row in its own window (``roll_unit=0.2``, opt-in), records per step the QP's
 model (``controller.a``, ``controller.b``), the desired and measured roll accelerations and the
 stance legs, and plots 3-5 s of each: trunk roll, the roll-moment gain the QP used against the
 plant's true 1 / I_xx, the roll row's offset, desired vs measured roll acceleration.
@@ -23,12 +23,13 @@ import numpy as np  # noqa: E402
 from resadapt.experiments.run import RunRequest, execute  # noqa: E402
 from resadapt.robots.quadruped.baselines.oracle import OracleModel  # noqa: E402
 
-CASES = {"roll unit 1.5 N m (default)": "30,30,30,1.5,1.5,4",
-         "roll unit 0.2 N m (opt-in)": "30,30,30,0.2,1.5,4"}
+CASES = {"default (roll unit 1.5 N m)": {},
+         "roll_unit=0.2 (opt-in)": {"roll_unit": "0.2"}}
 LEGS = ("FR", "FL", "RR", "RL")
 
 
-def record(scale: str, mass: float = 12.0, duration: float = 6.0) -> dict[str, np.ndarray]:
+def record(sets: dict[str, str], mass: float = 12.0,
+           duration: float = 6.0) -> dict[str, np.ndarray]:
     """One run's per-step QP model, accelerations and the plant's true roll inertia."""
     rows: dict[str, list] = {"a_roll_mx": [], "b_roll": [], "b_bar_roll": [], "acc_roll": [],
                              "inv_ixx": []}
@@ -48,7 +49,7 @@ def record(scale: str, mass: float = 12.0, duration: float = 6.0) -> dict[str, n
         rows["inv_ixx"].append(np.linalg.inv(inertia)[0, 0])
 
     request = RunRequest(robot="quadruped", controller="residual", duration_s=duration,
-                         overrides={"payload.mass": str(mass), "covariate_scale": scale})
+                         overrides={"payload.mass": str(mass), **sets})
     outcome = execute(request, on_step=on_step, on_build=on_build)
     out = {k: np.asarray(v) for k, v in rows.items()}
     for key in ("t", "roll", "pdd_des", "contact"):
@@ -97,7 +98,7 @@ def plot(runs: dict[str, dict], path: Path, t0: float = 3.0, t1: float = 5.0) ->
 
 def main() -> None:
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parent
-    runs = {title: record(scale) for title, scale in CASES.items()}
+    runs = {title: record(sets) for title, sets in CASES.items()}
     plot(runs, out / "roll_12kg.png")
 
 
