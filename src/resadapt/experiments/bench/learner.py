@@ -12,7 +12,8 @@ two figures measured in this process, so a busy machine slows both sides alike.
 - ``batched_per_robot_us``: one ``BatchedSlidingWindowRidge.learn`` over N = 1000 robots
   (numba threads on), divided by N; ``batched_speedup`` = ``update_us`` / that;
   ``batched_serial_*``: the same in one thread (``parallel=False``; steadier on a busy machine,
-  where the threads wait for each other).
+  where the threads wait for each other); ``batched_thread_scaling``: serial over parallel
+  per-robot time.
 - ``batched_memory``: the bytes one robot-step must move (:func:`batched_traffic`), the copy
   bandwidth of the machine on a working set of the same size, the minimum per-robot time
   they allow, and the measured time over that minimum.
@@ -177,6 +178,9 @@ def bench_learner(repeats: int = 7, quick: bool = False) -> dict:
         "batched_speedup": round(upd / per_robot, 2),
         "batched_serial_per_robot_us": round(serial * us, 4),
         "batched_serial_speedup": round(upd / serial, 2),
+        # what numba's threads bring over one thread (their count: machine.numba_threads); near
+        # 1 when the other cores are busy, which then bounds batched_speedup, not memory
+        "batched_thread_scaling": round(serial / per_robot, 2),
         "batched_memory": batched_memory_bound(per_robot * us, upd * us),
         "backend": SlidingWindowRidge(1, 1, window=2).resolved_backend,
     }
