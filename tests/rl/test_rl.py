@@ -247,3 +247,12 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path):
     assert [int(r["samples"]) for r in rows] == [0, 1024, 2048, 3072]
     with pytest.raises(ConfigError, match="differ"):
         train("mass2x", 4096, 6, tmp_path / "r", SMOKE, resume=True, stream=None)
+
+
+def test_diagnose_prints_its_three_parts(capsys):
+    from resadapt.rl.diagnose import main
+
+    assert main(["--scenario", "mass2x", "--duration", "0.05"]) == 0
+    out = capsys.readouterr().out
+    assert "1. oracle's correction" in out and "2. constant action" in out
+    assert out.count("   alpha ") == 6 and "at the cap" in out

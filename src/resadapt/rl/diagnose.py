@@ -97,7 +97,7 @@ def penalties(scenario: str, sets: dict, action: np.ndarray, duration_s: float
 
 
 def main(argv: list[str] | None = None) -> int:
-    from resadapt.experiments.config import parse_set_arguments
+    from resadapt.config import parse_set_arguments
 
     ap = argparse.ArgumentParser(prog="python -m resadapt.rl.diagnose", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
