@@ -343,6 +343,18 @@ def imu_input_lag(substeps: int) -> float:
     return 1.0 / int(substeps)
 
 
+def _buf_scalar(index: int, doc: str) -> property:
+    """A float attribute kept in slot ``index`` of the object's ``buf``."""
+
+    def get(self) -> float:
+        return float(self.buf[index])
+
+    def put(self, value: float) -> None:
+        self.buf[index] = value
+
+    return property(get, put, doc=doc)
+
+
 class BaseState:
     """What the controller knows of the robot at one control step.
 
@@ -375,23 +387,8 @@ class BaseState:
         self.omega_world = self.twist_world[3:]
         self.legs = Legs(self)
 
-    @property
-    def yaw(self) -> float:
-        """Heading [rad]: the trunk's x axis in the world's horizontal plane."""
-        return float(self.buf[ST_YAW])
-
-    @yaw.setter
-    def yaw(self, value: float) -> None:
-        self.buf[ST_YAW] = value
-
-    @property
-    def height_m(self) -> float:
-        """Trunk height above the ground [m]."""
-        return float(self.buf[ST_HEIGHT])
-
-    @height_m.setter
-    def height_m(self, value: float) -> None:
-        self.buf[ST_HEIGHT] = value
+    yaw = _buf_scalar(ST_YAW, "Heading [rad]: the trunk's x axis in the world's horizontal plane.")
+    height_m = _buf_scalar(ST_HEIGHT, "Trunk height above the ground [m].")
 
 
 class GroundTruthEstimator:
