@@ -34,6 +34,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 from resadapt.errors import ConfigError
@@ -222,6 +223,18 @@ class DelayLine:
             self._count -= 1
         if arrived >= 0:
             data.ctrl[:] = self._cmds[arrived]
+
+
+def physics_step(model, data, latency: DelayLine | None) -> None:
+    """One ``mj_step`` of the plant; with a delay line, the command due is put into
+    ``data.ctrl`` before it (:meth:`DelayLine.before_step`) and the new state recorded after it
+    (:meth:`DelayLine.after_step`)."""
+    if latency is None:
+        mujoco.mj_step(model, data)
+        return
+    latency.before_step(data)
+    mujoco.mj_step(model, data)
+    latency.after_step(data)
 
 
 def build_delay_line(config: DelayConfig, data, fields: tuple[str, ...], n_inputs: int,

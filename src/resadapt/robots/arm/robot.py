@@ -25,7 +25,7 @@ from resadapt.robots.arm.model import build_model
 from resadapt.robots.arm.scenarios import ArmConfig
 from resadapt.robots.spec import check_controller
 from resadapt.sim.faults import SampleAccounting, SensorGuard
-from resadapt.sim.latency import build_delay_line
+from resadapt.sim.latency import build_delay_line, physics_step
 
 # A joint a full turn away from its reference is not being tracked any more: the run has
 # diverged, whatever its torques.
@@ -135,11 +135,7 @@ class ArmRobot(SampleAccounting):
     def advance(self) -> None:
         latency = self.latency
         for _ in range(self._substeps):
-            if latency is not None:
-                latency.before_step(self.data)
-            mujoco.mj_step(self.model, self.data)
-            if latency is not None:
-                latency.after_step(self.data)
+            physics_step(self.model, self.data, latency)
 
     def fall_reason(self) -> str | None:
         if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):

@@ -39,7 +39,7 @@ from resadapt.robots.biped.gait import Gait
 from resadapt.robots.biped.model import build_model
 from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.sim.faults import SampleAccounting
-from resadapt.sim.latency import build_delay_line
+from resadapt.sim.latency import build_delay_line, physics_step
 from resadapt.sim.push import Pusher
 
 MIN_HIP_HEIGHT_M = 0.5
@@ -289,11 +289,7 @@ class BipedRobot(SampleAccounting):
         for _ in range(self._substeps):
             if pusher is not None:
                 pusher.apply(d)
-            if latency is not None:
-                latency.before_step(d)
-            mujoco.mj_step(m, d)
-            if latency is not None:
-                latency.after_step(d)
+            physics_step(m, d, latency)
             self._check_ground_contacts()
             if self._fall is not None:
                 return

@@ -29,7 +29,7 @@ from resadapt.learning import FiniteDifferenceAccel, MeasuredAccel, make_learner
 from resadapt.learning.step import ResidualStep, SymmetricGainCheck, trust_options
 from resadapt.robots.spec import check_controller
 from resadapt.sim.faults import SampleAccounting
-from resadapt.sim.latency import build_delay_line
+from resadapt.sim.latency import build_delay_line, physics_step
 from resadapt.sim.push import Pusher
 
 from .actuation import A_CMD, A_LIMITS, A_SIZE, A_TAU, actuate  # noqa: F401 (actuate: rl/)
@@ -269,11 +269,7 @@ class QuadrupedRobot(SampleAccounting):
         for _ in range(self.substeps):
             if self.pusher is not None:
                 self.pusher.apply(self.data)
-            if latency is not None:
-                latency.before_step(self.data)
-            mujoco.mj_step(self.model, self.data)
-            if latency is not None:
-                latency.after_step(self.data)
+            physics_step(self.model, self.data, latency)
 
     def fall_reason(self) -> str | None:
         d = self.data
