@@ -85,3 +85,57 @@ def test_short_trot_with_the_roll_window_records_its_channels():
     assert np.all(np.isfinite(res.series["residual_bias"]))
     assert robot.residual.ready
     assert np.any(res.series["residual_weight_norm"] > 0)
+
+
+def _low_roll_samples(n=150, seed=1, roll_gain=1.0):
+    """The plant of :func:`_samples` with a roll gain far below the nominal 14.7."""
+    for u, a_bar, b_bar, ydd in _samples(n, seed):
+        yield u, a_bar, b_bar, ydd + (roll_gain - 4.65) * u[3] * np.eye(6)[3]
+
+
+def test_roll_min_gain_falls_back_the_roll_row_only():
+    base = {**PLAIN, "roll_unit": "0.2"}
+    free = _residual_step(apply_overrides(SPEC.default_config(), base))
+    floored = _residual_step(apply_overrides(SPEC.default_config(),
+                                             {**base, "roll_min_gain": "0.25"}))
+    samples = list(_low_roll_samples())
+    a1, b1 = _drive(free, samples)
+    a2, b2 = _drive(floored, samples)
+    # the free roll row learns the low gain (below 0.25 x 14.7); the floor restores the nominal
+    assert a1[3, 3] < 0.25 * 14.7
+    assert floored.roll_fallback and floored.roll_fallbacks > 0
+    np.testing.assert_allclose(a2[3], np.diag([1 / 11.0] * 3 + [14.7, 4.4, 3.9])[3])
+    others = [0, 1, 2, 4, 5]
+    np.testing.assert_allclose(a2[others], a1[others], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(b2[others], b1[others], rtol=1e-9, atol=1e-12)
+    # the fallback row predicts at the input held at the last update what the learned row did
+    u = samples[-2][0]
+    np.testing.assert_allclose(a2[3] @ u + b2[3], a1[3] @ u + b1[3], rtol=1e-9, atol=1e-9)
+
+
+def test_roll_min_gain_leaves_a_gain_above_it():
+    base = {**PLAIN, "roll_unit": "0.2"}
+    free = _residual_step(apply_overrides(SPEC.default_config(), base))
+    floored = _residual_step(apply_overrides(SPEC.default_config(),
+                                             {**base, "roll_min_gain": "0.25"}))
+    a1, b1 = _drive(free, _samples())
+    a2, b2 = _drive(floored, _samples())
+    assert a1[3, 3] > 0.25 * 14.7
+    assert floored.roll_fallbacks == 0
+    np.testing.assert_array_equal(a2, a1)
+    np.testing.assert_array_equal(b2, b1)
+
+
+def test_roll_window_and_gate_set_the_roll_step_only():
+    step = _residual_step(apply_overrides(SPEC.default_config(),
+                                          {"roll_unit": "0.2", "roll_window": "250",
+                                           "roll_gate": "3"}))
+    assert step.roll.learner.window == 250 and step.roll.gate == 3.0
+    assert step.main.learner.window == 100 and step.main.gate == 5.0
+
+
+@pytest.mark.parametrize("key,value", [("roll_min_gain", "-0.1"), ("roll_min_gain", "nan"),
+                                       ("roll_window", "-1"), ("roll_gate", "-1")])
+def test_bad_roll_settings_raise(key, value):
+    with pytest.raises(ConfigError):
+        apply_overrides(SPEC.default_config(), {key: value})

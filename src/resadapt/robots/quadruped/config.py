@@ -260,6 +260,21 @@ class QuadrupedConfig:
                           "this unit [N m] (other columns: covariate_scale); 0 = the roll row "
                           "shares the window"},
     )
+    roll_min_gain: float = field(
+        default=0.0,
+        metadata={"help": "with roll_unit: the roll row alone falls back to its nominal gain "
+                          "(+ offset) when its learned roll gain is below this x nominal; "
+                          "0 = off"},
+    )
+    roll_window: int = field(
+        default=0,
+        metadata={"help": "with roll_unit: samples in the roll row's window; 0 = learner.window"},
+    )
+    roll_gate: float = field(
+        default=0.0,
+        metadata={"help": "with roll_unit: the roll row's innovation test [robust sigmas]; "
+                          "0 = learner.gate"},
+    )
     substeps: int = field(default=2, metadata={"help": "physics steps per 2 ms control step"})
     gains: StanceGains = field(default_factory=StanceGains)
     gait: GaitConfig = field(default_factory=GaitConfig)
@@ -294,7 +309,13 @@ class QuadrupedConfig:
                 f"bad value {value!r} for {key}; expected an integer in [1, {MAX_SUBSTEPS}]")
 
     validate_friction = validate_height = staticmethod(rules.positive)
-    validate_roll_unit = staticmethod(rules.non_negative)
+    validate_roll_unit = validate_roll_min_gain = staticmethod(rules.non_negative)
+    validate_roll_gate = staticmethod(rules.non_negative)
+
+    @staticmethod
+    def validate_roll_window(value, key):
+        if value < 0:
+            raise ConfigError(f"bad value {value!r} for {key}; expected an integer >= 0")
     validate_sensor_noise = staticmethod(rules.non_negative)
 
     validate_torque_limit = staticmethod(rules.torque_limit)

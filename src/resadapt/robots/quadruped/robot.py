@@ -19,6 +19,7 @@ and ``torque_cmd`` are the commands as issued.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -422,7 +423,9 @@ def _residual_step(config: QuadrupedConfig):
     ``estimator_window`` steps, is that window's mean acceleration, paired with the mean
     input and nominal prediction of the same steps; the exact twist's difference is the
     last step's. ``roll_unit`` > 0 (all rows learned): the roll row in a window of its own,
-    with the roll moment in that unit (:class:`.roll_split.RollSplitResidual`)."""
+    with the roll moment in that unit (:class:`.roll_split.RollSplitResidual`), its own window
+    length ``roll_window`` (0: ``learner.window``), its own innovation test ``roll_gate``
+    (0: ``learner.gate``) and the roll-row fallback ``roll_min_gain``."""
     rows = 3 if config.learn == "linear" else 6
     input_lag = config.delay.input_lag(CONTROL_PERIOD_S)
     average = 1
@@ -438,14 +441,20 @@ def _residual_step(config: QuadrupedConfig):
         roll_scale = scale.copy()
         roll_scale[ROLL] = config.roll_unit
 
-        def step(n_rows, units):
-            return ResidualStep(make_learner(config.learner, 6, n_rows), 6, 6,
+        def step(n_rows, units, learner=config.learner):
+            return ResidualStep(make_learner(learner, 6, n_rows), 6, 6,
                                 learned_rows=n_rows, input_scale=1.0 / units,
                                 label_average=average, input_lag=input_lag,
-                                **trust_options(config.learner))
+                                **trust_options(learner))
 
         # the roll step sees the rows in roll_split.ROLL_ROWS order (roll first), u as it is
-        return RollSplitResidual(step(5, scale), step(1, roll_scale), check)
+        roll_learner = config.learner
+        if config.roll_window > 0:
+            roll_learner = dataclasses.replace(roll_learner, window=config.roll_window)
+        if config.roll_gate > 0:
+            roll_learner = dataclasses.replace(roll_learner, gate=config.roll_gate)
+        return RollSplitResidual(step(5, scale), step(1, roll_scale, roll_learner), check,
+                                 min_roll_gain=config.roll_min_gain)
     return ResidualStep(
         make_learner(config.learner, 6, rows), 6, 6, learned_rows=rows,
         input_scale=1.0 / scale,

@@ -29,9 +29,16 @@ class RollSplitResidual:
     without a gain check; ``gain_check(a_bar, a)`` acts on the assembled model, with the step's
     own fallback (nominal gain, the corrected model's value at the held input as offset)."""
 
-    def __init__(self, main: ResidualStep, roll: ResidualStep, gain_check):
+    def __init__(self, main: ResidualStep, roll: ResidualStep, gain_check,
+                 min_roll_gain: float = 0.0):
         self.main, self.roll = main, roll
         self.gain_check = gain_check
+        # a heavier or wider-loaded trunk only lowers the roll gain 1 / I_xx, by at most the
+        # inertia ratio ever carried: a learned gain below min_roll_gain x nominal is a push or
+        # a stale reading mistaken for dynamics, so the roll row alone falls back
+        self.min_roll_gain = float(min_roll_gain)
+        self.roll_fallback = False
+        self.roll_fallbacks = 0
         self.a = np.zeros((6, 6))
         self.b = np.zeros(6)
         self._a_bar = {name: np.zeros((6, 6)) for name in ("main", "roll")}
@@ -56,6 +63,13 @@ class RollSplitResidual:
         self.b[MAIN_ROWS] = b_main
         self.a[ROLL] = a_roll[0]
         self.b[ROLL] = b_roll[0]
+        self.roll_fallback = (self.min_roll_gain > 0.0
+                              and self.a[ROLL, ROLL] < self.min_roll_gain * a_bar[ROLL, ROLL])
+        if self.roll_fallback:
+            # the roll row's nominal gain, with the corrected row's value at the held input
+            self.roll_fallbacks += 1
+            self.b[ROLL] += (self.a[ROLL] - a_bar[ROLL]) @ self.roll.u_held
+            self.a[ROLL] = a_bar[ROLL]
         self.fallback = not self.gain_check(a_bar, self.a)
         if self.fallback:
             self.fallbacks += 1
