@@ -15,7 +15,7 @@ from resadapt.sim.loop import run_loop
 
 # innovation test and warm start off: the fit is then each row's own ridge regression on the
 # shared window, so splitting the rows changes nothing
-PLAIN = {"learner.gate": "0", "learner.warm_start": "0"}
+PLAIN = {"learner.gate": "0", "learner.warm_start": "0", "roll_window": "0"}
 
 
 def _samples(n=150, seed=1):
@@ -139,3 +139,8 @@ def test_roll_window_and_gate_set_the_roll_step_only():
 def test_bad_roll_settings_raise(key, value):
     with pytest.raises(ConfigError):
         apply_overrides(SPEC.default_config(), {key: value})
+
+
+
+def test_default_is_the_shared_window():
+    assert not isinstance(_residual_step(SPEC.default_config()), RollSplitResidual)

@@ -254,6 +254,9 @@ class QuadrupedConfig:
         metadata={"help": "units of the learner's covariate u = G f: fx,fy,fz [N], mx,my,mz "
                           "[N m]; the ridge acts as ridge * unit^2 per column"},
     )
+    # opt-in: the roll row in a window of its own, e.g. roll_unit=0.2 roll_window=500 (1 s,
+    # two gait cycles) meets every A1 outcome of issue 11 measured (docs/results/roll.md); the
+    # default stays the shared window until the checks that read its internals cover the split
     roll_unit: float = field(
         default=0.0,
         metadata={"help": "learn the roll row in a window of its own, with the roll moment in "
