@@ -36,6 +36,7 @@ from numba import carray, njit, types
 from numba.extending import intrinsic
 
 from resadapt.errors import ShapeError, UnknownChoiceError
+from resadapt.sim.mujoco_c import f64_array
 
 SOLVERS = ("daqp", "quadprog")
 
@@ -219,15 +220,21 @@ _ITER_WORD = _Result.iter.offset // 4
 
 
 @njit(cache=True)
-def _daqp_call(addresses, result_words, x):
-    """``daqp_quadprog(result, problem, settings)`` (the four addresses in ``addresses``), then
-    (exit flag, iterations, x finite): what :func:`daqp_found` decides, summed in the same
-    order, so the same answers are accepted."""
-    _call_c3(addresses[0], addresses[1], addresses[2], addresses[3])
+def _outcome(result_words, x):
+    """(exit flag, iterations, x finite) of the solve just made: what :func:`daqp_found`
+    decides, x summed in the same order, so the same answers are accepted."""
     total = 0.0
     for i in range(x.shape[0]):
         total += x[i]
     return result_words[_EXITFLAG_WORD], result_words[_ITER_WORD], math.isfinite(total)
+
+
+@njit(cache=True)
+def _daqp_call(addresses, result_words, x):
+    """``daqp_quadprog(result, problem, settings)`` (the four addresses in ``addresses``), then
+    its :func:`_outcome`."""
+    _call_c3(addresses[0], addresses[1], addresses[2], addresses[3])
+    return _outcome(result_words, x)
 
 
 class _DirectCall:
@@ -374,15 +381,7 @@ class InPlaceQP:
         clock = _clock
         t0 = clock()
         exitflag, iterations, finite = direct()
-        t1 = clock()
-        r = self.result
-        r.solve_time_s = t1 - t0
-        if finite and (exitflag == 1 or exitflag == 2):  # daqp_found, decided in the call
-            r.found, r.x, r.status = True, self._x, _daqp_status(exitflag)
-        else:
-            r.found, r.x, r.status = False, None, _refused(exitflag)
-        r.iterations = iterations
-        return r
+        return self.record_direct(exitflag, iterations, finite, clock() - t0)
 
     def _solve_wrapper(self) -> QPResult:
         """Through ``daqp.solve`` (the direct call unavailable, or ``daqp.solve`` replaced)."""
@@ -409,8 +408,16 @@ class InPlaceQP:
         r.status, r.iterations = fresh.status, fresh.iterations
         return r
 
-
     # -- for a controller that builds and solves in one compiled call ----------------------
+    def _usable_direct(self) -> _DirectCall | None:
+        """The direct call :meth:`solve` would make, or None (another solver, the direct call
+        unavailable, ``daqp.solve`` or this class's ``solve`` replaced)."""
+        direct = self._direct
+        if (direct is None or daqp.solve is not _DAQP_SOLVE
+                or type(self).solve is not _IN_PLACE_SOLVE or "solve" in self.__dict__):
+            return None
+        return direct
+
     def direct_operands(self) -> tuple | None:
         """``(addresses, result_words, x)``: what :func:`daqp_call` takes to make the solve
         :meth:`solve` would make, from inside another compiled kernel (a controller that
@@ -418,9 +425,8 @@ class InPlaceQP:
         that call (another solver, the direct call unavailable, ``daqp.solve`` or this
         class's ``solve`` replaced, as tests that inject failures do). After such a call,
         :meth:`record_direct` fills ``result``."""
-        direct = self._direct
-        if (direct is None or daqp.solve is not _DAQP_SOLVE
-                or type(self).solve is not _IN_PLACE_SOLVE or "solve" in self.__dict__):
+        direct = self._usable_direct()
+        if direct is None:
             return None
         return direct.addresses, direct.result_words, direct.x
 
@@ -429,15 +435,14 @@ class InPlaceQP:
         ``D_*``) for :func:`daqp_call_table`, or None when :meth:`direct_operands` is None.
         The addresses stay valid while this object lives (its arrays are never rebound; an
         unpickled copy builds its own)."""
-        direct = self._direct  # the tests of direct_operands, without building its tuple
-        if (direct is None or daqp.solve is not _DAQP_SOLVE
-                or type(self).solve is not _IN_PLACE_SOLVE or "solve" in self.__dict__):
+        direct = self._usable_direct()
+        if direct is None:
             return None
         table = self._direct_table
         if table is None:
-            d = self._direct
             table = self._direct_table = np.array(
-                [*(int(a) for a in d.addresses), d.x.ctypes.data, d.x.shape[0]], dtype=np.int64)
+                [*(int(a) for a in direct.addresses), direct.x.ctypes.data, direct.x.shape[0]],
+                dtype=np.int64)
         return table
 
     def record_direct(self, exitflag: int, iterations: int, finite: bool,
@@ -465,15 +470,6 @@ _IN_PLACE_SOLVE = InPlaceQP.solve  # the class's own, to see a replaced one
 
 
 @intrinsic
-def _f64_at(typingctx, address):
-    """The int64 ``address`` as a ``double*``."""
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
-
-    return types.CPointer(types.float64)(types.int64), codegen
-
-
-@intrinsic
 def _i32_at(typingctx, address):
     """The int64 ``address`` as an ``int32*``."""
     def codegen(context, builder, signature, args):
@@ -486,14 +482,11 @@ def _i32_at(typingctx, address):
 def daqp_call_table(table):
     """:func:`daqp_call` with its operands as the addresses of :meth:`InPlaceQP.direct_table`
     (one int64 array: a compiled caller passes one argument instead of three)."""
-    x = carray(_f64_at(table[D_X]), table[D_N])
+    x = f64_array(table[D_X], table[D_N])
     words = carray(_i32_at(table[D_RESULT]), _ITER_WORD + 1)
     _call_c3(np.uint64(table[D_FUNCTION]), np.uint64(table[D_RESULT]),
              np.uint64(table[D_PROBLEM]), np.uint64(table[D_SETTINGS]))
-    total = 0.0
-    for i in range(x.shape[0]):
-        total += x[i]
-    return words[_EXITFLAG_WORD], words[_ITER_WORD], math.isfinite(total)
+    return _outcome(words, x)
 
 
 class InPlaceQPBuilder:
