@@ -379,3 +379,31 @@ def test_hurwitz_gain_check_is_the_eigenvalue_test(backend):
             agree += expected
     assert 50 < agree < 450
     assert not HurwitzGainCheck(0.0, backend=backend)(np.zeros((4, 4)), np.eye(4))
+
+
+def test_compiled_update_handle_is_the_update():
+    """A robot's own compiled step can make the step's update: ``begin_update`` then the
+    kernel from ``compiled_update`` give the same model, bit for bit, as ``update``."""
+    d = m = 4
+    steps = [ResidualStep(SlidingWindowRidge(m, d, window=12, ridge=1e-6), m, d,
+                          gain_check=SymmetricGainCheck(0.5)) for _ in range(2)]
+    generic = ResidualStep(ClippedLabels(SlidingWindowRidge(m, d, window=12), clip=1e9), m, d)
+    assert generic.compiled_update() is None
+    kernel, ws, f, s = steps[1].compiled_update()
+    rng = np.random.default_rng(15)
+    ydd = None
+    for t in range(80):
+        a_bar = np.eye(d) + 0.2 * rng.normal(0, 1, (d, m))
+        b_bar = rng.normal(0, 1, d)
+        fresh, usable = t % 13 != 4, t % 19 != 6
+        a1, b1 = steps[0].update(ydd, a_bar, b_bar, fresh, usable)
+        label = steps[1].begin_update(ydd, fresh, usable)
+        assert kernel(label, a_bar, b_bar, ws, f, s) >= 0
+        np.testing.assert_array_equal(a1, steps[1].a)
+        np.testing.assert_array_equal(b1, steps[1].b)
+        u = rng.normal(0, 2, m)
+        for st in steps:
+            st.hold(u)
+        ydd = 1.5 * a_bar @ u + b_bar
+    assert steps[0].learned == steps[1].learned > 0
+    assert steps[0].skipped == steps[1].skipped > 0

@@ -435,18 +435,13 @@ class ResidualStep:
         for a compiled sliding window, one compiled call. ``learned_now`` says whether the held
         sample was learned, ``fallback`` whether the gain check failed."""
         fused = self._fused
-        if self._lag is not None and self._lag_count < self._lag_needed:
-            usable = False
         if fused is None:
+            if self._lag is not None and self._lag_count < self._lag_needed:
+                usable = False
             self.learn(ydd, fresh, usable)
             return self.correct(a_bar, b_bar)
+        ydd = self.begin_update(ydd, fresh, usable)
         ws = self._ws
-        if ydd is None:
-            ws[P_EVENT] = _EVENTS[fresh][usable][0][self._pending]
-            ydd = self._no_ydd
-        else:
-            ws[P_EVENT] = _EVENTS[fresh][usable][1][self._pending]
-        self._pending = 0
         try:
             ok = fused(ydd, a_bar, b_bar, ws, self._f, self._s)
         except TypeError:  # not float64 arrays: lists, other dtypes, non-contiguous
@@ -459,6 +454,27 @@ class ResidualStep:
                 f"({self._d}, {self._m}), b_bar ({self._d},); got {np.shape(ydd)}, "
                 f"{np.shape(a_bar)}, {np.shape(b_bar)}")
         return self.a, self.b
+
+    def compiled_update(self):
+        """``(kernel, ws, f, s)`` when this step's :meth:`update` is one compiled call, else
+        None: ``kernel(ydd, a_bar, b_bar, ws, f, s)`` (float64 arrays; returns < 0 on a shape
+        error) is that call, so a robot's own compiled step can make it inside its kernel.
+        Call :meth:`begin_update` first each step; the arrays stay valid until
+        :meth:`set_learner`."""
+        if self._fused is None:
+            return None
+        return self._fused, self._ws, self._f, self._s
+
+    def begin_update(self, ydd, fresh: bool = True, usable: bool = True) -> np.ndarray:
+        """The Python part of a compiled :meth:`update`: records in ``ws`` what this step's
+        sample is (fresh, usable, labelled; a hold since the last step) and returns the label
+        array the kernel takes (``ydd``, or zeros when there is no estimate yet)."""
+        if self._lag is not None and self._lag_count < self._lag_needed:
+            usable = False
+        have = ydd is not None
+        self._ws[P_EVENT] = _EVENTS[fresh][usable][have][self._pending]
+        self._pending = 0
+        return ydd if have else self._no_ydd
 
     def learn(self, ydd, fresh: bool = True, usable: bool = True) -> bool:
         """Label the held sample with the measured ``ydd`` (d,) and learn it; True if learned.
