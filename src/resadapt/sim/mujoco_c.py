@@ -170,3 +170,34 @@ def f64_pointer(typingctx, address):
 def f64_array(address, n):
     """The ``n`` doubles at ``address`` (a data array's table entry) as an array view."""
     return numba.carray(f64_pointer(address), n)
+
+
+@intrinsic
+def bool_pointer(typingctx, address):
+    """The int64 ``address`` as a pointer to numpy booleans (one byte each)."""
+    sig = types.CPointer(types.boolean)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_data_type(types.boolean).as_pointer())
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def f64_matrix(address, rows, cols):
+    """The ``rows`` x ``cols`` doubles (C order) at ``address`` as an array view."""
+    return numba.carray(f64_pointer(address), (rows, cols))
+
+
+@numba.njit(cache=True)
+def bool_matrix(address, rows, cols):
+    """The ``rows`` x ``cols`` numpy booleans (C order) at ``address`` as an array view."""
+    return numba.carray(bool_pointer(address), (rows, cols))
+
+
+def address(array: np.ndarray) -> int:
+    """The address of a C-contiguous array's first element, for a table that compiled code
+    reads with :func:`f64_array` and its kin: the array must outlive the table."""
+    if not array.flags.c_contiguous:
+        raise TypeError("a table entry needs a C-contiguous array")
+    return array.ctypes.data

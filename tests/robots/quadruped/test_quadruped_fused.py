@@ -17,11 +17,14 @@ from resadapt.robots.quadruped.estimator import BaseState
 from resadapt.sim.loop import run_loop
 
 
-def _series(controller, overrides, phase_by_phase, duration=0.6):
-    config = apply_overrides(SPEC.default_config(), overrides)
+def _series(controller, overrides, phase_by_phase, duration=0.6, config=None):
+    if config is None:  # (a given config is used as it is: it may be one the checks refuse)
+        config = apply_overrides(SPEC.default_config(), overrides)
     robot = SPEC.build(config, controller, 3)
     robot.controller.phase_by_phase = phase_by_phase
     series = run_loop(robot, duration).series
+    if not phase_by_phase:  # the step ran on its address table, QP and legs in one call
+        assert robot.controller._table_model[2] is robot.controller.qp.in_place.direct_table()
     return series, robot.sensor_faults
 
 
@@ -29,7 +32,11 @@ def _series(controller, overrides, phase_by_phase, duration=0.6):
     ("residual", {"payload.mass": "12"}),
     ("residual", {"estimator": "kalman", "payload.mass": "6"}),
     ("residual", {"faults.dropout_rate": "0.05", "faults.sensor_nan_rate": "0.02"}),
+    ("residual", {"delay.sensor": "0.002", "delay.actuation": "0.002"}),
+    ("residual", {"roll_unit": "0.2", "roll_window": "500", "payload.mass": "12"}),
     ("l1", {"payload.mass": "6"}),
+    ("oracle", {"payload.mass": "12"}),
+    ("nominal", {}),
 ])
 def test_fused_step_equals_the_phase_by_phase_step(controller, overrides):
     fused, faults = _series(controller, overrides, False)
@@ -43,6 +50,23 @@ def test_fused_step_equals_the_phase_by_phase_step(controller, overrides):
     assert np.abs(fused["foot_force"]).max() > 10.0
     if controller == "residual":
         assert np.isfinite(fused["accel_measured"][-1]).all()
+
+
+def test_failed_qps_fall_back_alike_in_the_fused_step():
+    """An infeasible stance QP every step (force bounds that contradict): the one-call QP and
+    legs fall back to the weight split and redo the legs, as the phase-by-phase step does."""
+    import dataclasses
+
+    config = SPEC.default_config()
+    config = dataclasses.replace(
+        config, gains=dataclasses.replace(config.gains, fz_min_ratio=5.0, fz_max_ratio=1.0))
+    fused, _ = _series("residual", {}, False, 0.1, config)
+    phased, _ = _series("residual", {}, True, 0.1, config)
+    assert not fused["qp_found"].any()
+    for key in fused:
+        np.testing.assert_array_equal(fused[key], phased[key], err_msg=key)
+    fz = fused["foot_force"][:, 2::3]
+    assert np.allclose(fz.sum(axis=1), fz.sum(axis=1)[0]) and fz.sum(axis=1)[0] > 100
 
 
 def test_state_arrays_are_views_of_one_buffer():

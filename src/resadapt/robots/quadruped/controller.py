@@ -26,21 +26,32 @@ column as ``ridge * unit^2`` in physical units; docs/quadruped.md says how both 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from numba import njit
 
 from resadapt.control.gait import F_STANCE, PeriodicGait, gait_phase, schedule
+from resadapt.control.qp import D_SIZE, daqp_call_table
 from resadapt.learning.accel import FiniteDifferenceAccel, compiled_difference
 from resadapt.learning.step import ResidualStep
+from resadapt.sim.mujoco_c import address, bool_matrix, f64_array, f64_matrix
 
 from .actuation import actuate_at
-from .body import QuadrupedBody
+from .body import N_KIN, QuadrupedBody
 from .config import QuadrupedConfig
 from .constants import GRAVITY
-from .estimator import ST_HEIGHT, ST_TWIST, ST_YAW, BaseState, exact_state, state_views
+from .estimator import (
+    ST_HEIGHT,
+    ST_SIZE,
+    ST_TWIST,
+    ST_YAW,
+    BaseState,
+    exact_state,
+    state_views,
+)
 from .packed import offsets
-from .stance_qp import Q_FORCES, Q_G, StanceForceQP
+from .stance_qp import Q_FORCES, Q_G, Q_SIZE, StanceForceQP, fill_stance_qp_at
 from .swing import N_SWING_SETTINGS, swing_leg_torques, swing_settings
 
 
@@ -153,6 +164,7 @@ def leg_torques(contact, phase, start_h, rot, heading, twist, q, qd, jac, forces
 PLAN_LIFTED, PLAN_ACCEL = 1, 2  # plan_step's flags: a leg lifted off, an acceleration exists
 _NONE, _NONE_2D = np.zeros(0), np.zeros((0, 0))  # inputs plan_step goes without
 _difference = compiled_difference()  # FiniteDifferenceAccel.update's kernel
+_clock = time.perf_counter
 
 
 @njit(cache=True)
@@ -214,6 +226,80 @@ def legs_at(gait_times, gait_flags, state, ctrl, qp, kin, act, out_ctrl):
                 ctrl[C_WRENCH:C_WRENCH + 6])
     if act.shape[0]:
         actuate_at(tau, act, out_ctrl)
+
+
+# The fused step's address table (int64, see :mod:`resadapt.sim.mujoco_c`): where each array
+# of the step lives and its size, so that each compiled call takes this one array instead of a
+# dozen (unboxing an array argument costs a numba call about 0.15 us when hot and several
+# times that in the closed loop, after the physics step). Absent arrays (no exact state read,
+# no finite difference, no motors) have address 0 and size 0. Entries: the state, controller
+# and QP buffers; the gait's times (and their count) and flags (3 x legs, and the legs); the
+# leg geometry (4 x N_KIN); the actuation buffer and the motor inputs (and their counts); the
+# simulator's qpos, qvel (and counts) with the geometry the exact state reads; the finite
+# difference's state, last value, estimate (and their counts) and settings (and count); the
+# QP's H, g, A (and its rows), bupper, blower; the model (a, b) the QP uses; DAQP's own
+# table (``D_SIZE`` entries, :meth:`~resadapt.control.qp.InPlaceQP.direct_table`).
+(T_STATE, T_CTRL, T_QP, T_GAIT_TIMES, T_N_GAIT_TIMES, T_GAIT_FLAGS, T_N_LEGS, T_KIN, T_ACT,
+ T_N_ACT, T_OUT_CTRL, T_N_OUT_CTRL, T_QPOS, T_N_QPOS, T_QVEL, T_N_QVEL, T_READ_KIN, T_FD_STATE,
+ T_N_FD_STATE, T_FD_LAST, T_FD_ESTIMATE, T_N_FD, T_FD_PARAMS, T_N_FD_PARAMS, T_H, T_G, T_A,
+ T_N_ROWS, T_BU, T_BL, T_MODEL_A, T_MODEL_B, T_DAQP, T_SIZE) = offsets(*(1,) * 32, D_SIZE)
+
+
+@njit(cache=True)
+def _gait_at(table):
+    """The gait's (times, flags) from the step's table."""
+    return (f64_array(table[T_GAIT_TIMES], table[T_N_GAIT_TIMES]),
+            bool_matrix(table[T_GAIT_FLAGS], 3, table[T_N_LEGS]))
+
+
+@njit(cache=True)
+def plan_step_at(t, table, fresh):
+    """:func:`plan_step` on the arrays of the step's table (``T_*``)."""
+    times, flags = _gait_at(table)
+    n_fd = table[T_N_FD]
+    return plan_step(t, times, flags, f64_array(table[T_STATE], ST_SIZE),
+                     f64_array(table[T_CTRL], C_SIZE),
+                     f64_array(table[T_QPOS], table[T_N_QPOS]),
+                     f64_array(table[T_QVEL], table[T_N_QVEL]),
+                     f64_matrix(table[T_READ_KIN], 4, N_KIN),
+                     f64_array(table[T_FD_STATE], table[T_N_FD_STATE]),
+                     f64_array(table[T_FD_LAST], n_fd), f64_array(table[T_FD_ESTIMATE], n_fd),
+                     f64_array(table[T_FD_PARAMS], table[T_N_FD_PARAMS]), fresh)
+
+
+@njit(cache=True)
+def solve_and_drive_at(table):
+    """The step after the residual's update in one call, on the arrays of the step's table
+    (``T_*``): the stance QP of the model at ``T_MODEL_A``, ``T_MODEL_B`` built and solved
+    (:func:`~.stance_qp.fill_and_solve_at`'s work), then :func:`legs_at` on its forces.
+    Returns DAQP's (exit flag, iterations, x finite); when the solve is not accepted, the
+    caller sets the fallback forces and runs :func:`legs_at` again (the legs are a function
+    of the forces and the state only, so the second call replaces all the first wrote)."""
+    times, flags = _gait_at(table)
+    state = f64_array(table[T_STATE], ST_SIZE)
+    ctrl = f64_array(table[T_CTRL], C_SIZE)
+    qbuf = f64_array(table[T_QP], Q_SIZE)
+    n_rows = table[T_N_ROWS]
+    n_bounds = 12 + n_rows
+    fill_stance_qp_at(f64_matrix(table[T_MODEL_A], 6, 6), f64_array(table[T_MODEL_B], 6), state,
+                      flags[F_STANCE], ctrl[C_PDD_DES:C_PDD_DES + 6], qbuf,
+                      f64_matrix(table[T_H], 12, 12), f64_array(table[T_G], 12),
+                      f64_matrix(table[T_A], n_rows, 12), f64_array(table[T_BU], n_bounds),
+                      f64_array(table[T_BL], n_bounds))
+    outcome = daqp_call_table(table[T_DAQP:T_DAQP + D_SIZE])
+    legs_at(times, flags, state, ctrl, qbuf, f64_matrix(table[T_KIN], 4, N_KIN),
+            f64_array(table[T_ACT], table[T_N_ACT]),
+            f64_array(table[T_OUT_CTRL], table[T_N_OUT_CTRL]))
+    return outcome
+
+
+def _model_entry(array, shape) -> int:
+    """The address of a model array the table can hold (C-contiguous float64 of ``shape``),
+    else 0."""
+    if (array.__class__ is np.ndarray and array.dtype == np.float64 and array.shape == shape
+            and array.flags.c_contiguous):
+        return address(array)
+    return 0
 
 
 class TrotController:
@@ -288,7 +374,60 @@ class TrotController:
                 and not self.accel_measured):
             self._fd = accel.kernel_arrays
         self._reading = None  # see read_exact_state
-        self._plan_inputs = (_NONE, _NONE, _NONE_2D) + (self._fd or (_NONE,) * 4)
+        # the fused step's address table (T_*), made for one state object (_bind_table); its
+        # QP entries for one model (a, b) and one DAQP table (_bind_model)
+        self._table = self._table_state = None
+        self._table_model = (None, None, None)
+
+    def _bind_table(self, state: BaseState) -> np.ndarray:
+        """The step's address table for ``state`` (the arrays it lists are kept referenced by
+        this controller and ``state``, and none is ever rebound)."""
+        table = np.zeros(T_SIZE, dtype=np.int64)
+        qp = self.qp.in_place
+        entries = {
+            T_STATE: state.buf, T_CTRL: self.buf, T_QP: self.qp.buf,
+            T_GAIT_TIMES: self._gait_times, T_GAIT_FLAGS: self._gait_flags, T_KIN: self._kin,
+            T_H: qp.H, T_G: qp.g, T_A: qp.A, T_BU: qp.bupper, T_BL: qp.blower,
+        }
+        qpos, qvel, read_kin = self._reading or (_NONE, _NONE, _NONE_2D)
+        for at, array in ((T_ACT, self._act), (T_OUT_CTRL, self._out_ctrl), (T_QPOS, qpos),
+                          (T_QVEL, qvel), (T_READ_KIN, read_kin)):
+            if array.size:
+                entries[at] = array
+        fd_state, fd_last, fd_estimate, fd_params = self._fd or (_NONE,) * 4
+        if fd_state.size:
+            entries.update({T_FD_STATE: fd_state, T_FD_LAST: fd_last,
+                            T_FD_ESTIMATE: fd_estimate, T_FD_PARAMS: fd_params})
+        for at, array in entries.items():
+            if array.dtype != (bool if at == T_GAIT_FLAGS else np.float64):
+                raise TypeError(f"table entry {at}: a {array.dtype} array")
+            table[at] = address(array)
+        table[T_N_GAIT_TIMES] = self._gait_times.size
+        table[T_N_LEGS] = self._gait_flags.shape[1]
+        table[T_N_ACT], table[T_N_OUT_CTRL] = self._act.size, self._out_ctrl.size
+        table[T_N_QPOS], table[T_N_QVEL] = qpos.size, qvel.size
+        table[T_N_FD_STATE], table[T_N_FD] = fd_state.size, fd_last.size
+        table[T_N_FD_PARAMS] = fd_params.size
+        table[T_N_ROWS] = qp.A.shape[0]
+        if not (self._gait_flags.shape[0] == 3 and self._kin.shape == (4, N_KIN)
+                and read_kin.shape in ((0, 0), (4, N_KIN))):
+            raise TypeError("the gait's flags or the leg geometry have the wrong shape")
+        self._table, self._table_state = table, state
+        self._table_model = (None, None, None)
+        return table
+
+    def _bind_model(self, a, b, daqp_table) -> bool:
+        """Point the table's QP entries at the model (a, b) and DAQP's table; False (and no
+        entries) when a or b is not an array the table can hold."""
+        table = self._table
+        entry_a, entry_b = _model_entry(a, (6, 6)), _model_entry(b, (6,))
+        if not (entry_a and entry_b):
+            self._table_model = (None, None, None)
+            return False
+        table[T_MODEL_A], table[T_MODEL_B] = entry_a, entry_b
+        table[T_DAQP:T_DAQP + D_SIZE] = daqp_table
+        self._table_model = (a, b, daqp_table)
+        return True
 
     @property
     def model_fallback(self) -> bool:
@@ -309,7 +448,7 @@ class TrotController:
         geometry) in its first compiled call; its caller skips the estimator's update while
         :attr:`reads_state`."""
         self._reading = (qpos, qvel, kin)
-        self._plan_inputs = self._reading + self._plan_inputs[3:]
+        self._table = self._table_state = None
 
     @property
     def reads_state(self) -> bool:
@@ -321,6 +460,7 @@ class TrotController:
         sets the motor inputs ``out_ctrl``, in the legs' compiled call: ``act`` is the robot's
         actuation buffer (limits, command, applied torque; :mod:`.actuation`)."""
         self._act, self._out_ctrl = act, out_ctrl
+        self._table = self._table_state = None
 
     def reset_swing_starts(self, state: BaseState) -> None:
         self.start_h[:] = state.foot_body @ state.heading_from_body.T
@@ -372,42 +512,77 @@ class TrotController:
 
         ``sample_ok`` False says ``state`` comes from a held sensor reading (a fault): the
         controller acts on it but does not learn from it (see :meth:`_measure_accel`).
+
+        Two compiled calls of its own around the residual's update: (the exact state,) gait,
+        nominal model, desired accelerations (and the label's difference) in
+        :func:`plan_step_at`; the stance QP, the legs and the motors in
+        :func:`solve_and_drive_at`, both on the step's address table. ``phase_by_phase`` runs
+        the same kernels one call per phase (:meth:`_compute_by_phase`), and so does the QP
+        step when the QP's solve is hooked (a tool recording its solves, a test injecting
+        failures: :meth:`~.stance_qp.StanceForceQP.step_table`).
         """
-        phased, fd = self.phase_by_phase, self._fd
-        acc = None
-        if phased:
-            self._schedule(t, state)
-            self._nominal(state)
-        else:  # (the state,) gait, nominal model, desired accelerations (, label) in one call
-            flags = plan_step(t, self._gait_times, self._gait_flags, state.buf, self.buf,
-                              *self._plan_inputs, sample_ok)
-            if flags & PLAN_LIFTED:
-                self._latch(state)
-            if flags & PLAN_ACCEL:
-                acc = fd[2]  # the difference's estimate, read before the next step
-        if self.accel is not None and (phased or fd is None):
+        if self.phase_by_phase:
+            return self._compute_by_phase(t, state, sample_ok)
+        table = self._table
+        if state is not self._table_state:
+            table = self._bind_table(state)
+        flags = plan_step_at(t, table, sample_ok)
+        if flags & PLAN_LIFTED:
+            self._latch(state)
+        fd = self._fd
+        acc = fd[2] if flags & PLAN_ACCEL else None  # the difference's estimate
+        if fd is None and self.accel is not None:
             acc = self._measure_accel(state, sample_ok)
-        contact = self.gait.in_stance
+        residual, adapter = self.residual, self.adapter
+        if residual is not None:
+            a, b = self.a, self.b = residual.update(acc, self.a_bar, self.b_bar, sample_ok)
+        elif adapter is not None:
+            a, b = self.a, self.b = adapter.model(state, acc, self.a_bar, self.b_bar, sample_ok)
+            adapter.shift(state, self.pdd_des)
+        else:
+            a, b = self.a, self.b
+        qp = self.qp
+        daqp = qp.step_table()
+        model = self._table_model
+        if daqp is not None and ((a is model[0] and b is model[1] and daqp is model[2])
+                                 or self._bind_model(a, b, daqp)):
+            t0 = _clock()
+            exitflag, iterations, finite = solve_and_drive_at(table)
+            if not qp.record_step(exitflag, iterations, finite, _clock() - t0,
+                                  self.gait.in_stance).found:
+                self.qp_failures += 1
+                self._legs(state)  # on the fallback forces
+        else:
+            if not qp.solve(a, b, state, self.gait.in_stance, self.pdd_des).found:
+                self.qp_failures += 1
+            self._legs(state)
+        if residual is not None:
+            residual.hold(self.wrench)  # learned at the next step, once its pdd is measured
+        elif adapter is not None:
+            adapter.hold(self.wrench, self.a_bar, self.b_bar)
+        return self.tau
+
+    def _compute_by_phase(self, t: float, state: BaseState, sample_ok: bool) -> np.ndarray:
+        """:meth:`compute` one call per phase (each a method a profiler can time)."""
+        self._schedule(t, state)
+        self._nominal(state)
+        acc = None
+        if self.accel is not None:
+            acc = self._measure_accel(state, sample_ok)
         residual, adapter = self.residual, self.adapter
         if residual is not None:
             self._learn_and_correct(acc, sample_ok)
         elif adapter is not None:
             self.a, self.b = adapter.model(state, acc, self.a_bar, self.b_bar, sample_ok)
-        if phased:
-            desired_accel(state.rot, state.height_m, state.twist_world, state.yaw,
-                          self.pd_settings, self.pdd_des)
+        desired_accel(state.rot, state.height_m, state.twist_world, state.yaw,
+                      self.pd_settings, self.pdd_des)
         if adapter is not None:
             adapter.shift(state, self.pdd_des)
-        result = self.qp.solve(self.a, self.b, state, contact, self.pdd_des)
-        if not result.found:
+        if not self.qp.solve(self.a, self.b, state, self.gait.in_stance, self.pdd_des).found:
             self.qp_failures += 1
-        if phased:
-            self._legs(state)
-        else:
-            legs_at(self._gait_times, self._gait_flags, state.buf, self.buf, self.qp.buf,
-                    self._kin, self._act, self._out_ctrl)
+        self._legs(state)
         if residual is not None:
-            residual.hold(self.wrench)  # learned at the next step, once its pdd is measured
+            residual.hold(self.wrench)
         elif adapter is not None:
             adapter.hold(self.wrench, self.a_bar, self.b_bar)
         return self.tau

@@ -272,6 +272,28 @@ class StanceForceQP(InPlaceQPBuilder):
             self.forces[:] = result.x
         return result
 
+    def step_table(self) -> np.ndarray | None:
+        """DAQP's table (:meth:`~resadapt.control.qp.InPlaceQP.direct_table`) for a
+        controller's own compiled call that builds this QP (:func:`fill_stance_qp_at`) and
+        solves it (:func:`~resadapt.control.qp.daqp_call_table`) as :meth:`solve` does given
+        the state; None when :meth:`solve` would not make that call: this object's ``build``
+        or ``solve`` replaced (a profiler's timer, a test's spy), or the QP's direct call
+        unavailable or hooked. The caller reports the solve through :meth:`record_step`."""
+        own = self.__dict__
+        if "build" in own or "solve" in own:
+            return None
+        return self._qp.direct_table()
+
+    def record_step(self, exitflag: int, iterations: int, finite: bool, solve_time_s: float,
+                    contact) -> QPResult:
+        """``result`` of a solve made through :meth:`step_table` (what
+        :func:`~resadapt.control.qp.daqp_call_table` returned), as :meth:`solve` fills it; on
+        failure ``forces`` holds the fallback."""
+        result = self._qp.record_direct(exitflag, iterations, finite, solve_time_s)
+        if not result.found:
+            self.fallback(contact)
+        return result
+
     def fallback(self, contact) -> None:
         """Safe command: the nominal weight shared equally, vertically, by the stance feet."""
         self.forces[:] = 0.0
