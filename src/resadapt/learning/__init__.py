@@ -5,6 +5,8 @@
     BatchedSlidingWindowRidge N independent window learners with a leading robot axis
     ResidualStep              the per-step loop of any controller: learn the held sample,
                               correct a_bar, b_bar, check the corrected gain, hold the input
+    SplitResidualStep         the d outputs in groups of rows, each its own ResidualStep (own
+                              learner, units, trust), one gain check on the assembled model
     SymmetricGainCheck        gain check for symmetric positive definite nominal gains
     HurwitzGainCheck          gain check on the eigenvalues of a_bar^-1 a (any nominal gain)
     FiniteDifferenceAccel     acceleration from measured velocities
@@ -20,6 +22,7 @@ from resadapt.learning.batched import BatchedSlidingWindowRidge
 from resadapt.learning.factory import make_learner
 from resadapt.learning.rls import RecursiveLeastSquares
 from resadapt.learning.settings import LearnerConfig
+from resadapt.learning.split import SplitResidualStep
 from resadapt.learning.step import HurwitzGainCheck, ResidualStep, SymmetricGainCheck
 from resadapt.learning.window import SlidingWindowRidge
 
@@ -32,6 +35,7 @@ __all__ = [
     "RecursiveLeastSquares",
     "ResidualStep",
     "SlidingWindowRidge",
+    "SplitResidualStep",
     "SymmetricGainCheck",
     "make_learner",
 ]

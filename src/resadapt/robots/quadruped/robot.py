@@ -423,7 +423,8 @@ def _residual_step(config: QuadrupedConfig):
     ``estimator_window`` steps, is that window's mean acceleration, paired with the mean
     input and nominal prediction of the same steps; the exact twist's difference is the
     last step's. ``roll_unit`` > 0 (all rows learned): the roll row in a window of its own,
-    with the roll moment in that unit (:class:`.roll_split.RollSplitResidual`), its own window
+    with the roll moment in that unit (:class:`.roll_split.RollSplitResidual`, a
+    :class:`~resadapt.learning.split.SplitResidualStep`: one compiled call), its own window
     length ``roll_window`` (0: ``learner.window``), its own innovation test ``roll_gate``
     (0: ``learner.gate``) and the roll-row fallback ``roll_min_gain``."""
     rows = 3 if config.learn == "linear" else 6
@@ -447,7 +448,7 @@ def _residual_step(config: QuadrupedConfig):
                                 label_average=average, input_lag=input_lag,
                                 **trust_options(learner))
 
-        # the roll step sees the rows in roll_split.ROLL_ROWS order (roll first), u as it is
+        # the roll step sees its row first, then the others ascending; u as it is
         roll_learner = config.learner
         if config.roll_window > 0:
             roll_learner = dataclasses.replace(roll_learner, window=config.roll_window)
