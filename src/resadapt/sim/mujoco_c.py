@@ -201,3 +201,21 @@ def address(array: np.ndarray) -> int:
     if not array.flags.c_contiguous:
         raise TypeError("a table entry needs a C-contiguous array")
     return array.ctypes.data
+
+
+@intrinsic
+def i64_pointer(typingctx, address):
+    """The int64 ``address`` as an ``int64*`` (for ``numba.carray(ptr, shape)``)."""
+    sig = types.CPointer(types.int64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.IntType(64).as_pointer())
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def i64_array(address, n):
+    """The ``n`` int64 values at ``address`` as an array view (an int64 array's address kept
+    in a table, as :func:`f64_array` for doubles)."""
+    return numba.carray(i64_pointer(address), n)

@@ -20,8 +20,8 @@ pytestmark = pytest.mark.skipif(not fused_terms_available(),
                                 reason="MuJoCo's C library cannot be called from numba here")
 
 
-def make(scenario="mass2x", controller="residual"):
-    config = apply_overrides(SPEC.default_config(), SPEC.scenario(scenario).overrides)
+def make(scenario="mass2x", controller="residual", **sets):
+    config = apply_overrides(SPEC.default_config(), {**SPEC.scenario(scenario).overrides, **sets})
     return SPEC.build(config, controller, 0)
 
 
@@ -189,3 +189,115 @@ def test_model_call_through_kept_addresses_equals_the_array_call():
         kept.advance()
         fresh.advance()
     assert kept.controller._bound_q is kept._qpos and fresh.controller._bound_q is None
+
+
+def _state(robot) -> dict:
+    """Everything a control step writes: the plant's torques, every part's workspace, the
+    residual step's and its learner's flat state, the QP's result, the controller's counters."""
+    c = robot.controller
+    qp = c.qp
+    result = qp.in_place.result
+    state = {"ctrl": robot.data.ctrl, "u": c.u, "outputs": c.outputs.ws, "nominal": c.nominal.ws,
+             "qp": qp.ws, "x": np.zeros(0) if result.x is None else result.x,
+             "scalars": np.array([c.slack, c.found, c.qp_failures, c.hold_off, c.outputs.s,
+                                  c.outputs.ydd_ready, qp.slack, result.found,
+                                  result.iterations], dtype=float),
+             "status": result.status}
+    if c.residual is not None:
+        kernel, ws, f, s = c.residual.compiled_update() or (None, c.residual._ws, None, None)
+        state["residual"] = ws
+        state["held"] = c.residual.u_held
+        if f is not None:
+            state["f"], state["s"] = f, s
+        w = c.windows
+        if w is not None:
+            state["windows"] = np.array([*w.full, w.restores, *(x.n_samples
+                                                                for x in w.collectors)])
+    return {k: np.array(v, copy=True) if not isinstance(v, str) else v for k, v in state.items()}
+
+
+def _lockstep(one, two, steps: int, between=None) -> None:
+    """Step both robots, the state after every step equal bit for bit (``between(k)`` first)."""
+    for k in range(steps):
+        if between is not None:
+            between(k)
+        one.control()
+        two.control()
+        a, b = _state(one), _state(two)
+        assert a.keys() == b.keys()
+        for key in a:
+            if isinstance(a[key], str):
+                assert a[key] == b[key], (k, key)
+            else:
+                np.testing.assert_array_equal(a[key], b[key], err_msg=f"step {k}: {key}")
+        one.advance()
+        two.advance()
+
+
+@pytest.mark.parametrize(("scenario", "controller", "sets"), [
+    ("mass2x", "residual", {}),
+    ("right-leg4x", "residual", {"learner.window": "10"}),
+    ("mass2x", "residual", {"delay.sensor": "0.002"}),  # input lag: begin_update, hold called
+    ("mass2x", "residual", {"faults.dropout_rate": "0.05", "faults.sensor_nan_rate": "0.02"}),
+    ("nominal", "nominal", {}),
+    ("torso4x", "oracle", {}),
+])
+def test_whole_step_equals_the_phase_by_phase_step(monkeypatch, scenario, controller, sets):
+    """The whole control step in one compiled call (outputs, nominal model, the residual step's
+    update, the CLF-QP, the held input) leaves after every step what the parts called one by
+    one (update_by_phase) leave: torques, every workspace, the learner's state, the QP's
+    result, the counters, through touchdowns and restored windows, held readings, an input lag."""
+    from resadapt.robots.biped import controller as module
+
+    calls = {"n": 0}
+    for name in ("residual_step_kernel", "nominal_step_kernel"):
+        kernel = getattr(module, name)
+
+        def counted(*args, kernel=kernel):
+            calls["n"] += 1
+            return kernel(*args)
+
+        monkeypatch.setattr(module, name, counted)
+    whole, parts = make(scenario, controller, **sets), make(scenario, controller, **sets)
+    parts.controller.update = parts.controller.update_by_phase
+    _lockstep(whole, parts, 900)
+    assert whole.n_impacts >= 2 and whole.controller.stance == parts.controller.stance
+    assert calls["n"] > 850  # every step but the first two (binding, the first held sample)
+    if controller == "residual":
+        assert whole.residual.learned > 100
+
+
+def test_whole_step_hands_over_to_the_parts_and_back():
+    """A spy installed mid-run (a replaced part) moves the step to the separate calls, its
+    removal back to the whole-step call; the sample held across each switch is the same."""
+    whole, parts = make(), make()
+    parts.controller.update = parts.controller.update_by_phase
+    c = whole.controller
+    seen = []
+    update = whole.residual.update
+
+    def spy(*args):
+        seen.append(1)
+        return update(*args)
+
+    def between(k):
+        if k == 300:
+            whole.residual.update = spy
+        elif k == 400:
+            del whole.residual.update
+    _lockstep(whole, parts, 600, between)
+    assert len(seen) == 100 and c._whole is not None
+
+
+def test_whole_step_falls_back_like_the_parts_when_the_qp_fails():
+    """A non-finite reading makes the QP fail inside the whole-step call: the fallback law,
+    the count and the held input are those of the separate calls."""
+    whole, parts = make(), make()
+    parts.controller.update = parts.controller.update_by_phase
+
+    def between(k):
+        if k == 200:
+            for robot in (whole, parts):
+                robot.data.qvel[3] = np.nan
+    _lockstep(whole, parts, 203, between)
+    assert whole.qp_failures == parts.qp_failures >= 1

@@ -36,11 +36,13 @@ from __future__ import annotations
 import math
 import time
 
+import daqp
 import numba
 import numpy as np
 
 from resadapt.control.clf import RESCLF
 from resadapt.control.qp import (
+    D_SIZE,
     D_X,
     InPlaceQP,
     InPlaceQPBuilder,
@@ -54,14 +56,16 @@ from resadapt.sim.mujoco_c import f64_array
 
 @numba.njit(cache=True)
 def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weight, u_prev,
-                 smooth_weight, k_target, H, g, A, upper):
+                 smooth_weight, k_target, H, g, A, upper, work):
     """Fill H (m+1 square), g, A (1 x m+1), upper (1); return (V, L_f V).
 
     ``k_target`` (m x 2m): the acceleration target is mu_t = -k_target eta (zeros: min-norm).
+    ``work`` (3m): scratch for P_eps eta and b - mu_t (passed in: an allocation per step costs
+    more than the arithmetic).
     """
     m = a.shape[0]
     n2 = 2 * m
-    pe = np.zeros(n2)
+    pe = work[:n2]
     for i in range(n2):
         acc = 0.0
         for j in range(n2):
@@ -88,7 +92,7 @@ def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weig
             H[r, c] = 0.0
         g[r] = 0.0
     w = 2.0 * accel_weight
-    b_t = np.empty(m)  # b - mu_t
+    b_t = work[n2:n2 + m]  # b - mu_t
     for i in range(m):
         acc = b[i]
         for j in range(n2):
@@ -109,7 +113,8 @@ def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weig
     return v, lfv
 
 
-# layout of ClfQp.ws: the scalars, then u_prev (m), P_eps (2m x 2m), k_target (m x 2m)
+# layout of ClfQp.ws: the scalars, then u_prev (m), P_eps (2m x 2m), k_target (m x 2m), the
+# build's scratch (3m)
 Q_RATE, Q_TORQUE_WEIGHT, Q_ACCEL_WEIGHT, Q_SLACK_WEIGHT, Q_SMOOTH_WEIGHT, Q_V, Q_LFV = range(7)
 Q_U_PREV = 7
 
@@ -122,10 +127,11 @@ def build_ws_kernel(eta, a, b, ws, H, g, A, upper):
     n2 = 2 * m
     o_p = Q_U_PREV + m
     o_k = o_p + n2 * n2
+    o_w = o_k + m * n2
     v, lfv = build_kernel(eta, a, b, ws[o_p:o_k].reshape((n2, n2)), ws[Q_RATE],
                           ws[Q_TORQUE_WEIGHT], ws[Q_ACCEL_WEIGHT], ws[Q_SLACK_WEIGHT],
                           ws[Q_U_PREV:o_p], ws[Q_SMOOTH_WEIGHT],
-                          ws[o_k:o_k + m * n2].reshape((m, n2)), H, g, A, upper)
+                          ws[o_k:o_w].reshape((m, n2)), H, g, A, upper, ws[o_w:o_w + 3 * m])
     ws[Q_V] = v
     ws[Q_LFV] = lfv
 
@@ -161,6 +167,13 @@ S_ETA, S_H, S_G, S_A, S_UPPER, S_U, S_TORQUE, S_SIZE = range(8)
 
 
 @numba.njit(cache=True)
+def accepted(exitflag, finite):
+    """A solution :meth:`InPlaceQP.record_direct` calls found: DAQP's optimal or soft-optimal
+    exit with a finite x."""
+    return finite and (exitflag == 1 or exitflag == 2)
+
+
+@numba.njit(cache=True)
 def step_kernel(a, b, ws, table, daqp_table, stance):
     """One control step's QP in one compiled call: :func:`build_ws_kernel` on the arrays at
     the addresses of ``table`` (``S_*``), DAQP on it (:func:`~resadapt.control.qp.
@@ -174,10 +187,27 @@ def step_kernel(a, b, ws, table, daqp_table, stance):
                     f64_array(table[S_UPPER], 1))
     exitflag, iterations, finite = daqp_call_table(daqp_table)
     slack = math.nan
-    if finite and (exitflag == 1 or exitflag == 2):
+    if accepted(exitflag, finite):
         slack = take_input(f64_array(daqp_table[D_X], n), stance, f64_array(table[S_U], m),
                            ws[Q_U_PREV:Q_U_PREV + m], f64_array(table[S_TORQUE], m))
     return exitflag, iterations, finite, slack
+
+
+# layout of ClfQp.step_table(): the QP's workspace ``ws`` (address, length), then
+# step_kernel's table (S_*), then DAQP's (InPlaceQP.direct_table, D_*)
+T_WS, T_WS_N, T_STEP = 0, 1, 2
+T_DAQP = T_STEP + S_SIZE
+T_SIZE = T_DAQP + D_SIZE
+
+
+@numba.njit(cache=True)
+def step_table_kernel(a, b, table, first, stance):
+    """:func:`step_kernel` with the workspace and both address tables read from one table
+    (``ClfQp.step_table``, from ``first`` on): one array argument instead of three, so that
+    another compiled call (the controller's whole step) can make the QP's part."""
+    ws = f64_array(table[first + T_WS], table[first + T_WS_N])
+    return step_kernel(a, b, ws, table[first + T_STEP:first + T_DAQP],
+                       table[first + T_DAQP:first + T_SIZE], stance)
 
 
 def _ws_scalar(index: int, doc: str) -> property:
@@ -210,11 +240,11 @@ class ClfQp(InPlaceQPBuilder):
         self.accel_target = accel_target
         # every setting the build reads, in one array (layout Q_*): one argument to the kernel
         n2 = 2 * m
-        ws = self.ws = np.zeros(Q_U_PREV + m + n2 * n2 + m * n2)
+        ws = self.ws = np.zeros(Q_U_PREV + m + n2 * n2 + m * n2 + 3 * m)
         self.u_prev = ws[Q_U_PREV:Q_U_PREV + m]  # last applied input, for the smoothing term
         o_p = Q_U_PREV + m
         ws[o_p:o_p + n2 * n2] = np.asarray(clf.P_eps, dtype=float).reshape(-1)
-        self._k_target = ws[o_p + n2 * n2:].reshape(m, n2)
+        self._k_target = ws[o_p + n2 * n2:o_p + n2 * n2 + m * n2].reshape(m, n2)
         if accel_target == "lqr":
             self._k_target[:] = clf.K_eps
         ws[Q_RATE] = clf.rate
@@ -268,22 +298,50 @@ class ClfQp(InPlaceQPBuilder):
         """:meth:`solve`, then, when it found a solution, its inputs into ``u`` (stance order),
         ``u_prev`` and ``torque`` (motor order) (:func:`take_input`; ``slack`` its slack).
 
-        One compiled call (:func:`step_kernel`) with DAQP's direct call, ``eta``, ``u`` and
-        ``torque`` always the same arrays (their addresses are kept: ``eta`` must be a view
-        of an array that outlives this object, as the controller's outputs are) and neither
-        :meth:`solve` nor :meth:`build` replaced (a profiler's timers, the bench's recorder,
-        a test's spy are honoured: then those calls, one after the other)."""
-        qp = self._qp
-        daqp_table = qp.direct_table()
+        One compiled call (:func:`step_table_kernel`) when :meth:`step_table` gives a table
+        (DAQP's direct call, neither :meth:`solve` nor :meth:`build` replaced: a profiler's
+        timers, the bench's recorder, a test's spy are honoured: then those calls, one after
+        the other)."""
+        table = self.step_table(eta, u, torque)
+        if table is None:
+            return self._solve_then_take(eta, a, b, stance, u, torque)
+        t0 = _clock()
+        exitflag, iterations, finite, slack = step_table_kernel(a, b, table, 0, stance)
+        return self.record_step(exitflag, iterations, finite, slack, _clock() - t0)
+
+    def step_table(self, eta: np.ndarray, u: np.ndarray, torque: np.ndarray) -> np.ndarray | None:
+        """The int64 table (layout ``T_*``) with which :func:`step_table_kernel` makes the step
+        :meth:`solve_and_take` would make for these arrays, or None when that would be the
+        separate calls (DAQP's direct call unavailable or replaced, :meth:`solve` or
+        :meth:`build` replaced). ``eta``, ``u``, ``torque``: the same arrays every step (their
+        addresses are kept; ``eta`` must be a view of an array that outlives this object, as
+        the controller's outputs are). After the call, :meth:`record_step` with what it
+        returned."""
+        daqp_table = self._qp.direct_table()
         d = self.__dict__
         if daqp_table is None or "solve" in d or "build" in d:
-            return self._solve_then_take(eta, a, b, stance, u, torque)
+            return None
         if eta is not self._bound_eta or u is not self._bound_u or torque is not self._bound_torque:
-            self._bind_step(eta, u, torque)
-        t0 = _clock()
-        exitflag, iterations, finite, self.slack = step_kernel(a, b, self.ws, self._table,
-                                                               daqp_table, stance)
-        return qp.record_direct(exitflag, iterations, finite, _clock() - t0)
+            self._bind_step(eta, u, torque, daqp_table)
+        return self._table
+
+    def step_guard(self) -> tuple:
+        """What a :meth:`step_table` answer rests on besides this object's arrays, for a
+        caller that keeps the table and checks every step that nothing changed:
+        ``(own_dict, in_place_dict, solver_module, solver_solve, in_place_class, class_solve)``.
+        The table stays good while ``solve``/``build`` are not in ``own_dict``, ``solve`` is not
+        in ``in_place_dict``, and ``solver_module.solve`` / ``in_place_class.solve`` are still
+        the objects given (then DAQP's direct call is the one :meth:`InPlaceQP.solve` makes; call
+        only after :meth:`step_table` gave a table)."""
+        qp = self._qp
+        return self.__dict__, qp.__dict__, daqp, daqp.solve, type(qp), type(qp).solve
+
+    def record_step(self, exitflag: int, iterations: int, finite: bool, slack: float,
+                    solve_time_s: float) -> QPResult:
+        """``result`` and ``slack`` after a call of :func:`step_table_kernel` (what it returned,
+        and the time the caller measured, which then times that whole call)."""
+        self.slack = slack
+        return self._qp.record_direct(exitflag, iterations, finite, solve_time_s)
 
     def _solve_then_take(self, eta, a, b, stance, u, torque) -> QPResult:
         result = self.solve(eta, a, b)
@@ -292,14 +350,16 @@ class ClfQp(InPlaceQPBuilder):
             self.slack = take_input(result.x, stance, u, self.u_prev, torque)
         return result
 
-    def _bind_step(self, eta: np.ndarray, u: np.ndarray, torque: np.ndarray) -> None:
-        """The addresses :func:`step_kernel` reads (``S_*``), of arrays kept referenced."""
+    def _bind_step(self, eta: np.ndarray, u: np.ndarray, torque: np.ndarray,
+                   daqp_table: np.ndarray) -> None:
+        """The addresses :func:`step_table_kernel` reads (``T_*``), of arrays kept referenced."""
         qp = self._qp
         arrays = (eta, qp.H, qp.g, qp.A, self._upper, u, torque)
         for x in arrays:
             if x.dtype != np.float64 or not x.flags.c_contiguous:
                 raise ValueError("solve_and_take needs contiguous float64 arrays")
-        self._table = np.array([x.ctypes.data for x in arrays], dtype=np.int64)
+        self._table = np.array([self.ws.ctypes.data, self.ws.shape[0],
+                                *(x.ctypes.data for x in arrays), *daqp_table], dtype=np.int64)
         self._bound_eta, self._bound_u, self._bound_torque = eta, u, torque
 
     def __getstate__(self) -> dict:

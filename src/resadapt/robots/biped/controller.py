@@ -42,16 +42,40 @@ torques returned are in motor order [right hip, right knee, left hip, left knee]
 from __future__ import annotations
 
 import math
+import time
 
 import numba
 import numpy as np
 
 from resadapt.control.clf import RESCLF
 from resadapt.learning import make_learner
+from resadapt.learning._step_kernels import update_kernel
+from resadapt.learning._step_layout import (
+    EV_FRESH,
+    EV_HAVE_YDD,
+    EV_HELD,
+    EV_USABLE,
+    P_EVENT,
+    P_HAVE_HELD,
+)
 from resadapt.learning.step import HurwitzGainCheck, ResidualStep, trust_options
 from resadapt.robots.biped import constants as C
-from resadapt.robots.biped.clf_qp import ClfQp, take_input
-from resadapt.robots.biped.dynamics import W_SIZE, NominalDynamics, nominal_kernel
+from resadapt.robots.biped.clf_qp import (
+    S_U,
+    T_STEP,
+    ClfQp,
+    accepted,
+    step_table_kernel,
+    take_input,
+)
+from resadapt.robots.biped.dynamics import (
+    W_A,
+    W_B,
+    W_SIZE,
+    W_WORK,
+    NominalDynamics,
+    nominal_kernel,
+)
 from resadapt.robots.biped.gait import (
     V_ACCEL,
     V_JAC_Y,
@@ -67,7 +91,7 @@ from resadapt.robots.biped.scenarios import BipedConfig
 from resadapt.robots.biped.speed import OverspeedLimiter
 from resadapt.robots.biped.stance_residual import WindowRestore
 from resadapt.robots.spec import check_controller
-from resadapt.sim.mujoco_c import f64_array
+from resadapt.sim.mujoco_c import f64_array, i64_array
 
 BIPED_CONTROLLERS = ("nominal", "residual", "oracle", "l1", "rl")
 
@@ -105,6 +129,87 @@ def model_table_kernel(stance, fresh, table, first):
     alpha = f64_array(table[first + M_ALPHA], 4 * cols).reshape((4, cols))
     return model_kernel(q, qd, stance, fresh, alpha, f64_array(table[first + M_OUTPUTS], V_SIZE),
                         f64_array(table[first + M_NOMINAL], W_SIZE), table)
+
+
+# The whole step's table, after the model's block (M_*): the residual step's arrays (its
+# workspace, the learner's flat state f and s, each address and length; the corrected a and b;
+# the outputs' ydd; the held input), whether the step forms its event itself (R_OWN), then the
+# QP's (clf_qp.T_*). The nominal controller leaves R_* at 0.
+M_SIZE = 6
+R_WS, R_WS_N, R_F, R_F_N, R_S, R_S_N, R_A, R_B, R_YDD, R_U_HELD, R_OWN = range(M_SIZE, M_SIZE + 11)
+R_END = M_SIZE + 11
+
+# The residual step's compiled update for RABBIT's shape (4 inputs, 4 outputs, every row
+# learned), the kernel ``ResidualStep.compiled_update()`` gives the biped's step (checked by
+# identity when the step binds). A module global rather than a closure argument, so that the
+# kernels below cache on disk: numba keys a closure's cache on its cells, and a kernel object
+# pickles with a per-process id, which would compile the step again in every process.
+RESIDUAL_UPDATE = update_kernel(4, 4, 4)
+
+
+@numba.njit(cache=True)
+def nominal_step_kernel(stance, fresh, table, first):
+    """The nominal controller's whole step in one compiled call: :func:`model_table_kernel`
+    (outputs, a_bar, b_bar), then the CLF-QP on (a_bar, b_bar)
+    (:func:`~resadapt.robots.biped.clf_qp.step_table_kernel`: build, DAQP, the solution into
+    u, u_prev and the motor torques). Returns (s, ydd ready, exit flag, iterations, x finite,
+    slack)."""
+    s, ready = model_table_kernel(stance, fresh, table, first)
+    nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
+    exitflag, iterations, finite, slack = step_table_kernel(
+        nominal[W_A:W_B].reshape((4, 4)), nominal[W_B:W_WORK], table, first + R_END, stance)
+    return s, ready, exitflag, iterations, finite, slack
+
+
+@numba.njit(cache=True)
+def residual_step_kernel(stance, fresh, usable, table, first):
+    """:func:`nominal_step_kernel` with the residual step's update between model and QP
+    (:data:`RESIDUAL_UPDATE` on the arrays at ``R_*``: label and learn the held sample, the
+    corrected, gain-checked a, b), the QP on that (a, b).
+
+    The update's event (``ws[P_EVENT]``: fresh reading, usable sample, an acceleration
+    estimate, an input held since the last update): with ``R_OWN`` set, formed here as
+    ``ResidualStep.begin_update`` forms it, from ``fresh``, ``usable``, whether the outputs'
+    call gave an estimate, and a hold since the last update (the caller makes this call only
+    while the step holds a sample and the last step held its input); then, when the QP found
+    a solution, its input is held as ``ResidualStep.hold`` holds it (``u_held = u``; the
+    caller holds any other input). Without ``R_OWN`` the caller called ``begin_update``,
+    told there is an estimate; when the outputs' call gave none (the first reading, a held
+    one, or the first after a touchdown) that flag is taken out of the event. Returns what
+    :func:`nominal_step_kernel` returns."""
+    s, ready = model_table_kernel(stance, fresh, table, first)
+    nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
+    ws = f64_array(table[first + R_WS], table[first + R_WS_N])
+    own = table[first + R_OWN] != 0
+    if own:
+        event = EV_HELD
+        if fresh:
+            event += EV_FRESH
+        if usable:
+            event += EV_USABLE
+        if ready:
+            event += EV_HAVE_YDD
+        ws[P_EVENT] = event
+    elif not ready:
+        event = int(ws[P_EVENT])
+        if event & EV_HAVE_YDD:
+            ws[P_EVENT] = event - EV_HAVE_YDD
+    RESIDUAL_UPDATE(f64_array(table[first + R_YDD], 4), nominal[W_A:W_B].reshape((4, 4)),
+                    nominal[W_B:W_WORK], ws, f64_array(table[first + R_F], table[first + R_F_N]),
+                    i64_array(table[first + R_S], table[first + R_S_N]))
+    o = first + R_END
+    exitflag, iterations, finite, slack = step_table_kernel(
+        f64_array(table[first + R_A], 16).reshape((4, 4)), f64_array(table[first + R_B], 4),
+        table, o, stance)
+    if own and accepted(exitflag, finite):
+        u = f64_array(table[o + T_STEP + S_U], 4)
+        u_held = f64_array(table[first + R_U_HELD], 4)
+        for k in range(4):
+            u_held[k] = u[k]
+    return s, ready, exitflag, iterations, finite, slack
+
+
+_clock = time.perf_counter
 
 
 class SpanAcceleration:
@@ -336,6 +441,10 @@ class BipedController:
         self._last_q = self._last_qd = None
         self._bound_q = self._bound_qd = self._bound_alpha = self._model_table = None
         self._model_first = 0
+        # the whole step's table (model_table + R_* + the QP's T_*) and what it was made of
+        self._whole = self._whole_learner = self._whole_qp = None
+        self._whole_guard = self._whole_record = self._whole_ws = None
+        self._whole_own = False
 
     def torques_into(self, motors: np.ndarray) -> None:
         """From now on write the motor torques straight into ``motors`` (4, float64; e.g. the
@@ -344,6 +453,7 @@ class BipedController:
             raise ValueError("motors must be a contiguous float64 array of 4")
         motors[:] = self.torque
         self.torque = motors
+        self._whole = None  # the whole step's table has the old array's address
 
     # -- counters --------------------------------------------------------------------------
     @property
@@ -431,16 +541,86 @@ class BipedController:
         else:
             ydd = span.ydd if span.update(out.dy, fresh) else None
         a, b = residual.update(ydd, a_bar, b_bar, fresh, usable)
-        windows = self.windows
-        if windows is not None and not windows.full[self.stance] and residual.learned_now:
-            windows.collect(self.stance, residual.covariate, residual.label)
+        self._collect_window()
         return a, b
+
+    def _collect_window(self) -> None:
+        """The sample the residual step learned this step, to this stance's first window."""
+        windows = self.windows
+        if windows is not None and not windows.full[self.stance] and self.residual.learned_now:
+            windows.collect(self.stance, self.residual.covariate, self.residual.label)
 
     def update(self, q: np.ndarray, qd: np.ndarray, fresh: bool = True) -> np.ndarray:
         """Motor torques [N m] for the readings (q, qd) (``fresh`` False: a held reading).
 
-        The returned array is reused by the next call.
+        The returned array is reused by the next call. One compiled call
+        (:func:`residual_step_kernel`, :func:`nominal_step_kernel`) when :meth:`step_table`
+        gives a table, else :meth:`update_by_phase`: the same numbers either way (tested step
+        by step). Why one call: each compiled call made from the loop costs its dispatch and,
+        since the plant's step evicts the caches in between, 2-3x its warm time, and each line
+        of Python between the calls runs cold as well (docs/biped.md, "Speed of the control
+        step").
         """
+        residual = self.residual
+        whole = self._whole
+        if whole is not None:
+            # what step_table's answer rested on, unchanged (identity checks, no calls: the
+            # step's Python runs on cold caches after the plant's step)
+            cd, rd, qpd, ipd, solver, solve, cls, cls_solve = self._whole_guard
+            if (q is not self._bound_q or qd is not self._bound_qd
+                    or "model_terms" in cd or "learn_and_correct" in cd or "update" in rd
+                    or "hold" in rd or "begin_update" in rd
+                    or "solve" in qpd or "build" in qpd or "solve" in ipd
+                    or solver.solve is not solve or cls.solve is not cls_solve
+                    or self.adaptive is not None or self.nominal.table is None
+                    or self.outputs.alpha is not self._bound_alpha
+                    or (residual is not None and residual.learner is not self._whole_learner)):
+                whole = None
+        if whole is None:
+            whole = self.step_table(q, qd)
+            if whole is None:
+                return self.update_by_phase(q, qd, fresh)
+        out = self.outputs
+        if residual is None:
+            t0 = _clock()
+            out.s, out.ydd_ready, exitflag, iterations, finite, slack = nominal_step_kernel(
+                self.stance, fresh, whole, self._model_first)
+        else:
+            own = self._whole_own
+            # the kernel forms the update's event itself only once the step holds a sample
+            # (then the last step held its input); before that, begin_update knows
+            if own and self._whole_ws[P_HAVE_HELD] == 0.0:
+                return self.update_by_phase(q, qd, fresh)
+            usable = self.hold_off == 0
+            if not usable:
+                self.hold_off -= 1
+            if not own:
+                residual.begin_update(out.ydd, fresh, usable)
+            t0 = _clock()
+            out.s, out.ydd_ready, exitflag, iterations, finite, slack = residual_step_kernel(
+                self.stance, fresh, usable, whole, self._model_first)
+        self.qp.slack = slack
+        found = self._whole_record(exitflag, iterations, finite, _clock() - t0).found
+        if found:
+            self.slack = slack
+            self.found = True
+        elif residual is None:
+            self._fall_back(self.nominal.a, self.nominal.b)
+        else:
+            self._fall_back(residual.a, residual.b)
+        if residual is not None:
+            windows = self.windows
+            if windows is not None and not windows.full[self.stance] and residual.learned_now:
+                windows.collect(self.stance, residual.covariate, residual.label)
+            if not (own and found):  # else the kernel held it
+                residual.hold(self.u)
+        return self.torque
+
+    def update_by_phase(self, q: np.ndarray, qd: np.ndarray, fresh: bool = True) -> np.ndarray:
+        """:meth:`update` one part after the other: :meth:`model_terms`,
+        :meth:`learn_and_correct` (or the l1 baseline's model), the observer, the QP's
+        ``solve_and_take``, holding the sample (the path of a profiled run, of the sensor-noise
+        parts, and of any replaced part)."""
         out = self.outputs
         stance = self.stance
         a_bar, b_bar = self.model_terms(q, qd, fresh)
@@ -461,10 +641,7 @@ class BipedController:
             self.slack = qp.slack
             self.found = True
         else:
-            self.qp_failures += 1
-            self.slack = take_input(qp.fallback(out.eta, a, b), stance, self.u, qp.u_prev,
-                                    self.torque)
-            self.found = False
+            self._fall_back(a, b)
         if observer is not None:
             observer.hold(a, b, self.u)
         if residual is not None:
@@ -472,6 +649,82 @@ class BipedController:
         elif adaptive is not None:
             adaptive.hold(self.u, a_bar, b_bar)
         return self.torque
+
+    def _fall_back(self, a: np.ndarray, b: np.ndarray) -> None:
+        """The QP failed: its fallback law on (a, b) becomes u and the torques (counted)."""
+        self.qp_failures += 1
+        self.slack = take_input(self.qp.fallback(self.outputs.eta, a, b), self.stance, self.u,
+                                self.qp.u_prev, self.torque)
+        self.found = False
+
+    def step_table(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray | None:
+        """The int64 table with which one compiled call makes the whole step for the reading
+        arrays (q, qd) (layout: ``nominal.table``, then ``M_*``, ``R_*``, ``clf_qp.T_*``), or
+        None when :meth:`update` takes the parts one by one (:meth:`update_by_phase`).
+
+        None for: reading arrays not yet seen twice (a robot passes the same ones every step;
+        their addresses are kept), the nominal model through the bindings, the l1 model, the
+        output observer or the span acceleration (sensor noise), a residual step without a
+        compiled update (:meth:`ResidualStep.compiled_update`: another learner, the numpy
+        backend), the QP without its one-call step (:meth:`ClfQp.step_table`), or a replaced
+        ``model_terms``, ``learn_and_correct``, or residual ``update``/``begin_update``/``hold``
+        (a profiler's timers, a recorder, a test's spy are honoured). :meth:`update` checks
+        every step that nothing of this changed; the table is rebuilt when the residual step's
+        learner (a restored window) or the QP's table changed."""
+        qp_table = self.qp.step_table(self.outputs.eta, self.u, self.torque)
+        residual = self.residual
+        d = self.__dict__
+        if (qp_table is None or self.nominal.table is None or self.adaptive is not None
+                or self.observer is not None or self.span is not None or "model_terms" in d
+                or "learn_and_correct" in d):
+            return None
+        if residual is not None and any(
+                name in residual.__dict__ for name in ("update", "begin_update", "hold")):
+            return None
+        table = self._whole
+        if (table is None or q is not self._bound_q or qd is not self._bound_qd
+                or self.outputs.alpha is not self._bound_alpha or qp_table is not self._whole_qp
+                or (residual is not None and residual.learner is not self._whole_learner)):
+            table = self._bind_step(q, qd, qp_table)
+        return table
+
+    def _bind_step(self, q: np.ndarray, qd: np.ndarray,
+                   qp_table: np.ndarray) -> np.ndarray | None:
+        """The table of :meth:`step_table` (kept, with what it was made of), or None."""
+        self._whole = None
+        if q is not self._bound_q or qd is not self._bound_qd or (
+                self.outputs.alpha is not self._bound_alpha):
+            if q is not self._last_q or qd is not self._last_qd:
+                return None  # model_terms keeps the addresses once it sees the same arrays
+            self._bind_model(q, qd)
+            if self._bound_q is not q:
+                return None
+        residual = self.residual
+        block = np.zeros(R_END - M_SIZE, dtype=np.int64)
+        learner = ws = None
+        own = False
+        if residual is not None:
+            compiled = residual.compiled_update()
+            if compiled is None or compiled[0] is not RESIDUAL_UPDATE:
+                return None
+            _, ws, f, s = compiled
+            a, b, ydd, held = residual.a, residual.b, self.outputs.ydd, residual.u_held
+            if s.dtype != np.int64 or any(x.dtype != np.float64 or not x.flags.c_contiguous
+                                          for x in (ws, f, a, b, ydd, held)):
+                return None
+            # with an input lag, hold() keeps a history: then begin_update and hold themselves
+            own = residual.input_lag == 0.0
+            block[:] = (ws.ctypes.data, ws.shape[0], f.ctypes.data, f.shape[0], s.ctypes.data,
+                        s.shape[0], a.ctypes.data, b.ctypes.data, ydd.ctypes.data,
+                        held.ctypes.data, own)
+            learner = residual.learner
+        self._whole_learner, self._whole_qp = learner, qp_table
+        self._whole_guard = (self.__dict__, {} if residual is None else residual.__dict__,
+                             *self.qp.step_guard())
+        self._whole_record = self.qp.in_place.record_direct
+        self._whole_ws, self._whole_own = ws, own
+        self._whole = np.concatenate([self._model_table, block, qp_table])
+        return self._whole
 
 
 def plant_parameters(config: BipedConfig) -> PlantParameters:

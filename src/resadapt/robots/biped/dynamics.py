@@ -88,11 +88,11 @@ def prepare_kernel(q, qd, stance, geometry, qpos, qvel, rhs, jc_dqd):
 
 
 @numba.njit(cache=True)
-def constrained_kernel(minv_rhs, qacc_free, jac_c, jc_dqd, jac_y, jy_dqd, a_out, b_out):
+def constrained_kernel(minv_rhs, qacc_free, jac_c, jc_dqd, jac_y, jy_dqd, a_out, b_out, work):
     """a_bar (4x4), b_bar (4) from the rows of M^-1 [B' (4 rows, stance order); J_c (2 rows)]
     (``minv_rhs``, 6 x 7) and ``qacc_free`` = -M^-1 h, the acceleration at zero input without
-    the stance constraint."""
-    work = np.empty((7, 5))  # [A_q | b_q]: qdd = A_q u + b_q
+    the stance constraint. ``work`` (7 x 5) receives [A_q | b_q], qdd = A_q u + b_q (passed in:
+    an allocation per step costs more than the arithmetic)."""
     # Lambda^-1 = J_c M^-1 J_c'  (2x2)
     l00 = 0.0
     l01 = 0.0
@@ -143,7 +143,8 @@ def constrained_kernel(minv_rhs, qacc_free, jac_c, jc_dqd, jac_y, jy_dqd, a_out,
 
 
 # layout of NominalDynamics.ws (one float array, so the compiled call takes one argument)
-W_GEOMETRY, W_RHS, W_MINV_RHS, W_JC_DQD, W_A, W_B, W_SIZE = 0, 4, 46, 88, 90, 106, 110
+# (the last block: constrained_kernel's [A_q | b_q], 7 x 5)
+W_GEOMETRY, W_RHS, W_MINV_RHS, W_JC_DQD, W_A, W_B, W_WORK, W_SIZE = 0, 4, 46, 88, 90, 106, 110, 145
 # the data arrays of NominalDynamics.table, after its functions
 T_QPOS, T_QVEL, T_QFRC_BIAS, T_QFRC_SMOOTH, T_QACC_SMOOTH = range(mujoco_c.FIRST_ARRAY,
                                                                   mujoco_c.FIRST_ARRAY + 5)
@@ -185,7 +186,8 @@ def nominal_kernel(q, qd, stance, jac_y, jy_dqd, ws, table):
     call_solve_m(table[mujoco_c.F_SOLVE_M], m, d, qacc_free, smooth, 1)
     call_solve_m(table[mujoco_c.F_SOLVE_M], m, d, minv_rhs, rhs, 6)
     constrained_kernel(minv_rhs, qacc_free, rhs[4:6], jc_dqd, jac_y, jy_dqd,
-                       ws[W_A:W_B].reshape((4, 4)), ws[W_B:W_SIZE])
+                       ws[W_A:W_B].reshape((4, 4)), ws[W_B:W_WORK],
+                       ws[W_WORK:W_SIZE].reshape((7, 5)))
 
 
 def rigid_impact(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray, qd: np.ndarray,
@@ -258,7 +260,8 @@ class NominalDynamics:
         self.jac_c = self._rhs[4:6]  # the stance foot's rolling-contact Jacobian (2 x 7)
         self.jc_dqd = ws[W_JC_DQD:W_A]
         self.a = ws[W_A:W_B].reshape(4, 4)
-        self.b = ws[W_B:W_SIZE]
+        self.b = ws[W_B:W_WORK]
+        self._work = ws[W_WORK:W_SIZE].reshape(7, 5)
         d = self.data
         self._qpos, self._qvel, self._qacc_free = d.qpos, d.qvel, d.qacc_smooth
         self.table = None
@@ -288,7 +291,7 @@ class NominalDynamics:
         mujoco.mj_forward(self.model, self.data)
         mujoco.mj_solveM(self.model, self.data, self._minv_rhs, self._rhs)
         constrained_kernel(self._minv_rhs, self._qacc_free, self.jac_c, self.jc_dqd, jac_y,
-                           jy_dqd, self.a, self.b)
+                           jy_dqd, self.a, self.b, self._work)
         return self.a, self.b
 
 

@@ -167,12 +167,14 @@ def difference_kernel(v, fresh, dt, tau, state):
 
 
 @numba.njit(cache=True)
-def outputs_kernel(q, qd, stance, fresh, alpha, params, eta, jac_y, jdot_qd, accel_state):
+def outputs_kernel(q, qd, stance, fresh, alpha, params, eta, jac_y, jdot_qd, accel_state,
+                   work):
     """:func:`output_kernel` into ``eta = [y; dy]``, then :func:`difference_kernel` on dy.
 
-    ``params`` = (theta_start, theta_end, dt, tau). Returns (s, True if a new ydd estimate).
+    ``params`` = (theta_start, theta_end, dt, tau); ``work``: output_kernel's 3 x 4 scratch
+    (passed in: an allocation per step costs more than the arithmetic). Returns (s, True if a
+    new ydd estimate).
     """
-    work = np.empty((3, 4))
     s, _ = output_kernel(q, qd, stance, alpha, params[0], params[1], eta[:4], eta[4:], jac_y,
                          jdot_qd, work)
     ready = difference_kernel(eta[4:], fresh, params[2], params[3], accel_state)
@@ -180,7 +182,8 @@ def outputs_kernel(q, qd, stance, fresh, alpha, params, eta, jac_y, jdot_qd, acc
 
 
 # layout of VirtualConstraints.ws (one float array, so a compiled call takes it as one argument)
-V_PARAMS, V_ETA, V_JAC_Y, V_JY_DQD, V_ACCEL, V_SIZE = 0, 4, 12, 40, 44, 44 + _A_SIZE
+V_PARAMS, V_ETA, V_JAC_Y, V_JY_DQD, V_ACCEL, V_WORK = 0, 4, 12, 40, 44, 44 + _A_SIZE
+V_SIZE = V_WORK + 12
 
 
 @numba.njit(cache=True)
@@ -188,7 +191,7 @@ def outputs_ws_kernel(q, qd, stance, fresh, alpha, ws):
     """:func:`outputs_kernel` on the arrays of one workspace ``ws`` (layout ``V_*``)."""
     return outputs_kernel(q, qd, stance, fresh, alpha, ws[V_PARAMS:V_ETA], ws[V_ETA:V_JAC_Y],
                           ws[V_JAC_Y:V_JY_DQD].reshape((4, q.shape[0])), ws[V_JY_DQD:V_ACCEL],
-                          ws[V_ACCEL:V_SIZE])
+                          ws[V_ACCEL:V_WORK], ws[V_WORK:V_SIZE].reshape((3, 4)))
 
 
 class VirtualConstraints:
@@ -221,7 +224,7 @@ class VirtualConstraints:
         tau = 1.0 / (2.0 * math.pi * accel_cutoff_hz) if accel_cutoff_hz > 0.0 else -1.0
         self._params = ws[V_PARAMS:V_ETA]
         self._params[:] = (gait.theta_start, gait.theta_end, dt, tau)
-        self.accel_state = ws[V_ACCEL:V_SIZE]
+        self.accel_state = ws[V_ACCEL:V_WORK]
         self.ydd = self.accel_state[_A_EST:_A_EST + 4]
         self.ydd_ready = False
 

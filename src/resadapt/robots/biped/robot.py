@@ -219,34 +219,36 @@ class BipedRobot(SampleAccounting):
         self.controller.touchdown(t, float(q[C.IX]))
 
     def control(self) -> None:
-        sensors = self.sensors
-        src = self.data
-        if self.latency is not None:
-            src = self.latency.read(src)
-        if self.noise is not None:
-            src = self.noise.read(src)
-        if sensors is None:
-            fresh = True
-            if src is self.data:  # the views kept at construction: MjData.qpos makes a new one
-                q, qd = self._qpos, self._qvel
-            else:
-                q, qd = src.qpos, src.qvel
+        latency, noise, sensors = self.latency, self.noise, self.sensors
+        if latency is None and noise is None and sensors is None:
+            # the plant's data itself, through the views kept at construction (MjData.qpos
+            # makes a new one each time)
+            fresh, q, qd = True, self._qpos, self._qvel
         else:
-            fresh = sensors.read(src)
-            snap = sensors.snapshot
-            q, qd = snap.qpos, snap.qvel
+            src = self.data
+            if latency is not None:
+                src = latency.read(src)
+            if noise is not None:
+                src = noise.read(src)
+            if sensors is None:
+                fresh = True
+                q, qd = src.qpos, src.qvel
+            else:
+                fresh = sensors.read(src)
+                snap = sensors.snapshot
+                q, qd = snap.qpos, snap.qvel
         controller = self.controller
         # a touchdown: the swing foot on the ground late enough in the step (not on a held step)
         if (fresh and controller.outputs.s >= self._impact_min_phase
                 and self.data.time - self._last_impact_s >= MIN_STEP_TIME_S
                 and self._swing_foot_touching()):
             self._touchdown(q)
-        if self.latency is None:
+        if latency is None:
             torque = controller.update(q, qd, fresh)
             if torque is not self._ctrl:  # written there already (torques_into)
                 self._ctrl[:] = torque
         else:
-            self.latency.issue(controller.update(q, qd, fresh), self.data)
+            latency.issue(controller.update(q, qd, fresh), self.data)
 
     def record(self) -> dict[str, np.ndarray | float]:
         c = self.controller
