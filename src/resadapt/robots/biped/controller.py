@@ -43,6 +43,8 @@ from __future__ import annotations
 
 import math
 import time
+import zlib
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -141,72 +143,93 @@ R_END = M_SIZE + 11
 
 # The residual step's compiled update for RABBIT's shape (4 inputs, 4 outputs, every row
 # learned), the kernel ``ResidualStep.compiled_update()`` gives the biped's step (checked by
-# identity when the step binds). A module global rather than a closure argument, so that the
+# identity when the step binds). A module global rather than a closure cell, so that the
 # kernels below cache on disk: numba keys a closure's cache on its cells, and a kernel object
 # pickles with a per-process id, which would compile the step again in every process.
 RESIDUAL_UPDATE = update_kernel(4, 4, 4)
 
 
-@numba.njit(cache=True)
-def nominal_step_kernel(stance, fresh, table, first):
-    """The nominal controller's whole step in one compiled call: :func:`model_table_kernel`
-    (outputs, a_bar, b_bar), then the CLF-QP on (a_bar, b_bar)
-    (:func:`~resadapt.robots.biped.clf_qp.step_table_kernel`: build, DAQP, the solution into
-    u, u_prev and the motor torques). Returns (s, ydd ready, exit flag, iterations, x finite,
-    slack)."""
-    s, ready = model_table_kernel(stance, fresh, table, first)
-    nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
-    exitflag, iterations, finite, slack = step_table_kernel(
-        nominal[W_A:W_B].reshape((4, 4)), nominal[W_B:W_WORK], table, first + R_END, stance)
-    return s, ready, exitflag, iterations, finite, slack
+def _sources_checksum() -> int:
+    """A checksum of the sources whose code the whole-step kernels compile in: numba checks
+    only the time stamp of the file a cached kernel is defined in, so an edit of the learning
+    kernels, the QP's or MuJoCo's call code would otherwise leave the old code cached here."""
+    here = Path(__file__).resolve().parent
+    package = here.parent.parent
+    files = [*sorted(here.glob("*.py")), *sorted((package / "learning").glob("_*.py")),
+             *sorted((package / "control").glob("*.py")), package / "sim" / "mujoco_c.py"]
+    return zlib.crc32(b"".join(p.read_bytes() for p in files))
 
 
-@numba.njit(cache=True)
-def residual_step_kernel(stance, fresh, usable, table, first):
-    """:func:`nominal_step_kernel` with the residual step's update between model and QP
-    (:data:`RESIDUAL_UPDATE` on the arrays at ``R_*``: label and learn the held sample, the
-    corrected, gain-checked a, b), the QP on that (a, b).
+def _whole_step_kernels(fingerprint: int):
+    """The two whole-step kernels, compiled with ``fingerprint`` (:func:`_sources_checksum`)
+    as a closure cell: numba's disk cache keys a closure on its cells."""
 
-    The update's event (``ws[P_EVENT]``: fresh reading, usable sample, an acceleration
-    estimate, an input held since the last update): with ``R_OWN`` set, formed here as
-    ``ResidualStep.begin_update`` forms it, from ``fresh``, ``usable``, whether the outputs'
-    call gave an estimate, and a hold since the last update (the caller makes this call only
-    while the step holds a sample and the last step held its input); then, when the QP found
-    a solution, its input is held as ``ResidualStep.hold`` holds it (``u_held = u``; the
-    caller holds any other input). Without ``R_OWN`` the caller called ``begin_update``,
-    told there is an estimate; when the outputs' call gave none (the first reading, a held
-    one, or the first after a touchdown) that flag is taken out of the event. Returns what
-    :func:`nominal_step_kernel` returns."""
-    s, ready = model_table_kernel(stance, fresh, table, first)
-    nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
-    ws = f64_array(table[first + R_WS], table[first + R_WS_N])
-    own = table[first + R_OWN] != 0
-    if own:
-        event = EV_HELD
-        if fresh:
-            event += EV_FRESH
-        if usable:
-            event += EV_USABLE
-        if ready:
-            event += EV_HAVE_YDD
-        ws[P_EVENT] = event
-    elif not ready:
-        event = int(ws[P_EVENT])
-        if event & EV_HAVE_YDD:
-            ws[P_EVENT] = event - EV_HAVE_YDD
-    RESIDUAL_UPDATE(f64_array(table[first + R_YDD], 4), nominal[W_A:W_B].reshape((4, 4)),
-                    nominal[W_B:W_WORK], ws, f64_array(table[first + R_F], table[first + R_F_N]),
-                    i64_array(table[first + R_S], table[first + R_S_N]))
-    o = first + R_END
-    exitflag, iterations, finite, slack = step_table_kernel(
-        f64_array(table[first + R_A], 16).reshape((4, 4)), f64_array(table[first + R_B], 4),
-        table, o, stance)
-    if own and accepted(exitflag, finite):
-        u = f64_array(table[o + T_STEP + S_U], 4)
-        u_held = f64_array(table[first + R_U_HELD], 4)
-        for k in range(4):
-            u_held[k] = u[k]
-    return s, ready, exitflag, iterations, finite, slack
+    def nominal_step_kernel(stance, fresh, table, first):
+        """The nominal controller's whole step in one compiled call: :func:`model_table_kernel`
+        (outputs, a_bar, b_bar), then the CLF-QP on (a_bar, b_bar)
+        (:func:`~resadapt.robots.biped.clf_qp.step_table_kernel`: build, DAQP, the solution into
+        u, u_prev and the motor torques). Returns (s, ydd ready, exit flag, iterations, x finite,
+        slack)."""
+        _ = fingerprint  # in the cache key (see _whole_step_kernels)
+        s, ready = model_table_kernel(stance, fresh, table, first)
+        nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
+        exitflag, iterations, finite, slack = step_table_kernel(
+            nominal[W_A:W_B].reshape((4, 4)), nominal[W_B:W_WORK], table, first + R_END, stance)
+        return s, ready, exitflag, iterations, finite, slack
+
+    def residual_step_kernel(stance, fresh, usable, table, first):
+        """:func:`nominal_step_kernel` with the residual step's update between model and QP
+        (:data:`RESIDUAL_UPDATE` on the arrays at ``R_*``: label and learn the held sample, the
+        corrected, gain-checked a, b), the QP on that (a, b).
+
+        The update's event (``ws[P_EVENT]``: fresh reading, usable sample, an acceleration
+        estimate, an input held since the last update): with ``R_OWN`` set, formed here as
+        ``ResidualStep.begin_update`` forms it, from ``fresh``, ``usable``, whether the outputs'
+        call gave an estimate, and a hold since the last update (the caller makes this call only
+        while the step holds a sample and the last step held its input); then, when the QP found
+        a solution, its input is held as ``ResidualStep.hold`` holds it (``u_held = u``; the
+        caller holds any other input). Without ``R_OWN`` the caller called ``begin_update``,
+        told there is an estimate; when the outputs' call gave none (the first reading, a held
+        one, or the first after a touchdown) that flag is taken out of the event. Returns what
+        :func:`nominal_step_kernel` returns."""
+        _ = fingerprint
+        s, ready = model_table_kernel(stance, fresh, table, first)
+        nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
+        ws = f64_array(table[first + R_WS], table[first + R_WS_N])
+        own = table[first + R_OWN] != 0
+        if own:
+            event = EV_HELD
+            if fresh:
+                event += EV_FRESH
+            if usable:
+                event += EV_USABLE
+            if ready:
+                event += EV_HAVE_YDD
+            ws[P_EVENT] = event
+        elif not ready:
+            event = int(ws[P_EVENT])
+            if event & EV_HAVE_YDD:
+                ws[P_EVENT] = event - EV_HAVE_YDD
+        RESIDUAL_UPDATE(f64_array(table[first + R_YDD], 4), nominal[W_A:W_B].reshape((4, 4)),
+                        nominal[W_B:W_WORK], ws,
+                        f64_array(table[first + R_F], table[first + R_F_N]),
+                        i64_array(table[first + R_S], table[first + R_S_N]))
+        o = first + R_END
+        exitflag, iterations, finite, slack = step_table_kernel(
+            f64_array(table[first + R_A], 16).reshape((4, 4)), f64_array(table[first + R_B], 4),
+            table, o, stance)
+        if own and accepted(exitflag, finite):
+            u = f64_array(table[o + T_STEP + S_U], 4)
+            u_held = f64_array(table[first + R_U_HELD], 4)
+            for k in range(4):
+                u_held[k] = u[k]
+        return s, ready, exitflag, iterations, finite, slack
+
+    return (numba.njit(cache=True)(nominal_step_kernel),
+            numba.njit(cache=True)(residual_step_kernel))
+
+
+nominal_step_kernel, residual_step_kernel = _whole_step_kernels(_sources_checksum())
 
 
 _clock = time.perf_counter
