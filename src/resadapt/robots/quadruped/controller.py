@@ -141,9 +141,14 @@ def leg_torques(contact, phase, start_h, rot, heading, twist, q, qd, jac, forces
     velocity ``twist[:3]`` in the heading frame for the Raibert targets. ``out_wrench = G f``,
     the residual's input u this step.
     """
-    v_body = np.dot(rot.T, twist[:3])  # BLAS products: the rounding of numpy's @
-    vh_x = np.dot(heading[0], v_body)
-    vh_y = np.dot(heading[1], v_body)
+    # R' v and the heading rows times it, summed in index order: the bits of the BLAS
+    # products they replace on the reference machine (BLAS sums these short dot products in
+    # order; every saved run is unchanged), without three BLAS calls (~0.4 us hot)
+    vb0 = rot[0, 0] * twist[0] + rot[1, 0] * twist[1] + rot[2, 0] * twist[2]
+    vb1 = rot[0, 1] * twist[0] + rot[1, 1] * twist[1] + rot[2, 1] * twist[2]
+    vb2 = rot[0, 2] * twist[0] + rot[1, 2] * twist[1] + rot[2, 2] * twist[2]
+    vh_x = heading[0, 0] * vb0 + heading[0, 1] * vb1 + heading[0, 2] * vb2
+    vh_y = heading[1, 0] * vb0 + heading[1, 1] * vb1 + heading[1, 2] * vb2
     for leg in range(4):
         if not contact[leg]:
             swing_leg_torques(leg, phase[leg], start_h[leg], vh_x, vh_y, twist[5], swing, kin,
@@ -151,7 +156,7 @@ def leg_torques(contact, phase, start_h, rot, heading, twist, q, qd, jac, forces
     for leg in range(4):
         if contact[leg]:
             stance_leg_torques(leg, jac, rot, forces, out_tau)
-    np.dot(g_map, forces, out_wrench)
+    np.dot(g_map, forces, out_wrench)  # BLAS: its blocked sums are the wrench's bits
 
 
 # The controller's buffer (see :mod:`.packed`): a_bar (6, 6), b_bar (6), pdd_des (6), tau (12),
