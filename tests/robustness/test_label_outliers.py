@@ -113,7 +113,10 @@ def test_robots_take_label_clip_from_their_config():
     clip = {"learner.label_clip": "6"}
     out = execute(RunRequest("quadruped", "residual", "no-payload", clip, 1.2))
     assert not out.summary["fell"]
-    assert isinstance(out.robot.residual.learner, ClippedLabels)
+    # the quadruped's residual learns in two groups of rows (the roll row in its own window)
+    steps = out.robot.residual.steps
+    assert len(steps) == 2 and all(isinstance(s.learner, ClippedLabels) for s in steps)
+    assert steps[1].learner.learner.window == 500  # the roll row's window, also clipped
     arm = execute(RunRequest("arm", "residual", "payload", clip, 0.5))
     assert isinstance(arm.robot.residual.learner, ClippedLabels)
     assert np.isfinite(arm.summary["metrics"]["rms_tracking_error"])

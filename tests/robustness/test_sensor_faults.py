@@ -73,10 +73,15 @@ def test_quadruped_walks_through_faults_with_a_clean_learner(estimator):
     assert 20 < s["sensor_faults"] < 100
     assert s["sensor_faults"] <= s["rejected_samples"] <= 2 * s["sensor_faults"]
     assert s["qp_failures"] == 0
-    learner = out.robot.residual.learner
-    assert learner.ready and learner.n_rejected == 0  # nothing non-finite reached it
+    # every learner of the residual: with learn=full the five rows' and the roll row's own
+    residual = out.robot.residual
+    learners = ([step.learner for step in residual.steps] if estimator == "ground_truth"
+                else [residual.learner])
+    assert len(learners) == (2 if estimator == "ground_truth" else 1)
     ridge = out.config.learner.ridge
-    assert_learner_consistent(learner, ridge)
+    for learner in learners:
+        assert learner.ready and learner.n_rejected == 0  # nothing non-finite reached it
+        assert_learner_consistent(learner, ridge)
     for key in ("torque", "foot_force", "vx_est", "height_est"):
         assert np.isfinite(out.series[key]).all(), key
 

@@ -97,7 +97,9 @@ def test_every_robot_has_the_delays_and_zero_builds_no_line(robot):
                               "delay.match_input": "true"})
     built = spec.build(config, "residual", 0)
     assert built.latency.sensor_steps * built.model.opt.timestep == pytest.approx(0.002)
-    assert built.residual.input_lag == pytest.approx(0.003 / built.control_period_s)
+    # a residual learned in groups of rows (the quadrupeds' roll row): every group's pairing
+    for step in getattr(built.residual, "steps", (built.residual,)):
+        assert step.input_lag == pytest.approx(0.003 / built.control_period_s)
     result = run_loop(built, 0.05)
     assert result.n_steps == round(0.05 / built.control_period_s)
 
@@ -151,5 +153,7 @@ def test_the_label_pairing_default_per_robot():
         spec = get_robot(robot)
         config = apply_overrides(spec.default_config(), {"delay.sensor": "0.002"})
         built = spec.build(config, "residual", 0)
-        lags[robot] = built.residual.input_lag * built.control_period_s
+        steps = getattr(built.residual, "steps", (built.residual,))  # every group of rows
+        assert len(steps) == (2 if robot == "quadruped" else 1)
+        (lags[robot],) = {step.input_lag * built.control_period_s for step in steps}
     assert lags == pytest.approx({"arm": 0.002, "biped": 0.002, "quadruped": 0.0})

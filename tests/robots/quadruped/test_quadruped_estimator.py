@@ -136,22 +136,27 @@ def test_residual_labels_pair_the_imu_reading_with_the_inputs_it_spans(substeps)
     weighted (1 - lag, lag) as the reading spans them, lag = 1 / substeps (with one physics
     step per control step, step t-2's input alone), and step t-1's nominal model."""
     robot = _robot("residual", {"substeps": str(substeps), "learner.gate": "0"})  # all learned
-    ctrl, step = robot.controller, robot.residual
+    ctrl, split = robot.controller, robot.residual
     assert ctrl.accel_measured
     lag = 1.0 / substeps
-    assert step.input_lag == pytest.approx(lag)
+    # every group of rows (the five rows and the roll row, each in its own units)
+    assert [step.input_lag for step in split.steps] == pytest.approx([lag, lag])
     readings, u, a_bar, b_bar = [], [], [], []
     checked = 0
     for _ in range(40):
         robot.control()
         readings.append(robot.estimator.state.accel_world.copy())
-        if step.learned_now:
+        if split.learned_now:
             checked += 1
             want_u = (1 - lag) * u[-1] + lag * u[-2]
             want_label = readings[-1] - (a_bar[-1] @ want_u + b_bar[-1])
-            np.testing.assert_allclose(step.label, want_label, rtol=1e-10, atol=1e-9)
-            np.testing.assert_allclose(step.covariate, want_u * step.input_scale, rtol=1e-12,
-                                       atol=1e-12)
+            np.testing.assert_allclose(split.label, want_label, rtol=1e-10, atol=1e-9)
+            for step, rows in zip(split.steps, split.groups, strict=True):
+                assert step.learned_now
+                np.testing.assert_allclose(step.label, want_label[list(rows)], rtol=1e-10,
+                                           atol=1e-9)
+                np.testing.assert_allclose(step.covariate, want_u * step.input_scale,
+                                           rtol=1e-12, atol=1e-12)
         u.append(ctrl.wrench.copy())
         a_bar.append(ctrl.a_bar.copy())
         b_bar.append(ctrl.b_bar.copy())
@@ -173,7 +178,8 @@ def test_label_source_rules():
     old = SPEC.build(apply_overrides(base, {"estimator": "kalman",
                                             "label_source": "difference"}), "residual", 0)
     assert not old.controller.accel_measured
-    assert old.residual.label_average == old.config.estimator_window
+    # every group of rows (the five rows and the roll row) averages its labels the same way
+    assert [step.label_average for step in old.residual.steps] == [old.config.estimator_window] * 2
 
 
 def test_rms_tilt_metrics():

@@ -46,7 +46,9 @@ def test_short_trot_walks(controller):
 def test_residual_learns_last_step_sample():
     """Label timing: the sample learned at step t is u_{t-1} = G f_{t-1} (scaled) with label
     (v_t - v_{t-1}) / dt - (a_bar_{t-1} u_{t-1} + b_bar_{t-1}), v the (linear, angular)
-    world velocity the controller was given. (Innovation test off: every sample learned.)"""
+    world velocity the controller was given, in each group of rows of the residual (the five
+    rows and the roll row, each in its own units). (Innovation test off: every sample
+    learned.)"""
     config = apply_overrides(SPEC.default_config(), {"learner.gate": "0"})
     robot = SPEC.build(config, "residual", 0)
     ctrl = robot.controller
@@ -61,25 +63,29 @@ def test_residual_learns_last_step_sample():
         b_bar.append(ctrl.b_bar.copy())
         robot.advance()
     robot.control()  # learns the sample of the last step above
-    u_win, y_win = robot.residual.learner.window_samples()
-    assert u_win.shape[0] == 60  # one sample per finished step: steps 0..59
     vel.append(np.concatenate([robot.estimator.state.v_world,
                                robot.estimator.state.omega_world]))
-    for s in (0, 30, 59):
-        acc = (vel[s + 1] - vel[s]) / dt
-        np.testing.assert_allclose(u_win[s], u[s] * robot.residual.input_scale, rtol=1e-12,
-                                   atol=1e-12)
-        np.testing.assert_allclose(y_win[s], acc - (a_bar[s] @ u[s] + b_bar[s]),
-                                   rtol=1e-9, atol=1e-9)
+    split = robot.residual
+    assert len(split.steps) == 2 and split.learned == 60
+    for step, rows in zip(split.steps, split.groups, strict=True):
+        u_win, y_win = step.learner.window_samples()
+        assert u_win.shape[0] == 60  # one sample per finished step: steps 0..59
+        for s in (0, 30, 59):
+            acc = (vel[s + 1] - vel[s]) / dt
+            np.testing.assert_allclose(u_win[s], u[s] * step.input_scale, rtol=1e-12,
+                                       atol=1e-12)
+            label = acc - (a_bar[s] @ u[s] + b_bar[s])
+            np.testing.assert_allclose(y_win[s], label[list(rows)], rtol=1e-9, atol=1e-9)
 
 
 class _FixedResidual:
     """A learner stub whose (weight, bias) are given and never change."""
 
-    n_inputs, n_outputs, ready = 6, 6, True
+    n_inputs, ready = 6, True
 
     def __init__(self, weight, bias):
         self.weight, self.bias = weight, bias
+        self.n_outputs = weight.shape[0]
 
     def learn_one(self, u, label):
         return True
@@ -90,12 +96,16 @@ class _FixedResidual:
 
 def test_failed_gain_check_falls_back_to_nominal_gain():
     """A learned D_res that makes D_bar + D_res indefinite is not used as a gain: the QP gets
-    the nominal gain, with the corrected model's value at the last input as offset."""
+    the nominal gain, with the corrected model's value at the last input as offset. The check
+    acts on the model assembled from both groups of rows (z reversed in the five rows' group,
+    an offset in the roll row's)."""
     robot = SPEC.build(SPEC.default_config(), "residual", 0)
     ctrl, residual = robot.controller, robot.residual
-    bad = np.zeros((6, 6))
-    bad[2, 2] = -3.0 / residual.input_scale[2] / 11.02  # z gain reversed
-    residual.set_learner(_FixedResidual(bad, np.ones(6)))
+    main, roll = residual.steps
+    bad = np.zeros((5, 6))
+    bad[2, 2] = -3.0 / main.input_scale[2] / 11.02  # z gain reversed
+    main.set_learner(_FixedResidual(bad, np.ones(5)))
+    roll.set_learner(_FixedResidual(np.zeros((1, 6)), np.ones(1)))
     state = robot.estimator.update(ctrl.gait.in_stance)
     ctrl.compute(0.0, state)
     u_prev = ctrl.wrench.copy()
@@ -104,7 +114,7 @@ def test_failed_gain_check_falls_back_to_nominal_gain():
     assert ctrl.model_fallback and residual.fallbacks == 2
     np.testing.assert_array_equal(ctrl.a, ctrl.a_bar)
     expected = ctrl.b_bar + 1.0
-    expected[2] += bad[2, 2] * residual.input_scale[2] * u_prev[2]
+    expected[2] += bad[2, 2] * main.input_scale[2] * u_prev[2]
     np.testing.assert_allclose(ctrl.b, expected, rtol=1e-12)
 
 

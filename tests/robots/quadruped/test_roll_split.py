@@ -41,7 +41,8 @@ def _drive(step, samples):
 
 
 def test_split_with_the_shared_unit_is_the_single_window():
-    one = _residual_step(apply_overrides(SPEC.default_config(), PLAIN))
+    one = _residual_step(apply_overrides(SPEC.default_config(), {**PLAIN, "roll_unit": "0"}))
+    assert not isinstance(one, RollSplitResidual)
     split = _residual_step(apply_overrides(SPEC.default_config(), {**PLAIN, "roll_unit": "1.5"}))
     assert isinstance(split, RollSplitResidual)
     a1, b1 = _drive(one, _samples())
@@ -142,5 +143,12 @@ def test_bad_roll_settings_raise(key, value):
 
 
 
-def test_default_is_the_shared_window():
-    assert not isinstance(_residual_step(SPEC.default_config()), RollSplitResidual)
+def test_default_is_the_roll_row_in_its_own_window():
+    """The default residual: the five rows in the shared units and 100-sample window, the roll
+    row with the roll moment in 0.2 N m and a 500-sample window, one compiled call a step."""
+    step = _residual_step(SPEC.default_config())
+    assert isinstance(step, RollSplitResidual) and step.compiled
+    assert step.groups == ((0, 1, 2, 4, 5), (3,))
+    assert step.main.learner.window == 100 and step.roll.learner.window == 500
+    np.testing.assert_allclose(1.0 / step.main.input_scale, [30, 30, 30, 1.5, 1.5, 4])
+    np.testing.assert_allclose(1.0 / step.roll.input_scale, [30, 30, 30, 0.2, 1.5, 4])

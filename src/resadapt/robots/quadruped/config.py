@@ -254,14 +254,22 @@ class QuadrupedConfig:
         metadata={"help": "units of the learner's covariate u = G f: fx,fy,fz [N], mx,my,mz "
                           "[N m]; the ridge acts as ridge * unit^2 per column"},
     )
-    # opt-in: the roll row in a window of its own, e.g. roll_unit=0.2 roll_window=500 (1 s,
-    # two gait cycles) meets every A1 outcome of issue 11 measured (docs/results/roll.md); the
-    # default stays the shared window until the checks that read its internals cover the split
+    # The roll row in a window of its own, by default (docs/results/roll.md): at 12 kg the
+    # payload's gravity moment about the raised CoM (8.55 N m/rad) exceeds the QP's roll
+    # stiffness through the nominal gain (I_nom kp = 6.8 N m/rad), and in the shared window the
+    # ridge, in the 1.5 N m roll-moment unit, keeps the learned roll gain at the nominal one,
+    # so a lagging offset carries the moment (rms roll 0.054 rad). A 0.2 N m unit in the roll
+    # row alone lets it learn the plant's roll gain (1 / I_xx, a third of the nominal one)
+    # without loosening the other rows' weights on the roll moment; a 500-sample window (1 s,
+    # two gait cycles) keeps a push or a stale reading from dominating the roll row (with 100
+    # samples the unloaded A1 fell after a 200 N push). Measured on every A1 outcome of
+    # issue 11: 12 kg rms roll 0.0023 rad, all other outcomes kept. roll_unit=0: one window.
     roll_unit: float = field(
-        default=0.0,
+        default=0.2,
         metadata={"help": "learn the roll row in a window of its own, with the roll moment in "
                           "this unit [N m] (other columns: covariate_scale); 0 = the roll row "
-                          "shares the window"},
+                          "shares the window (docs/results/roll.md: the shared window's ridge "
+                          "keeps the roll gain nominal, the 12 kg A1 sways)"},
     )
     roll_min_gain: float = field(
         default=0.0,
@@ -270,8 +278,10 @@ class QuadrupedConfig:
                           "0 = off"},
     )
     roll_window: int = field(
-        default=0,
-        metadata={"help": "with roll_unit: samples in the roll row's window; 0 = learner.window"},
+        default=500,
+        metadata={"help": "with roll_unit: samples in the roll row's window (500 = 1 s, two "
+                          "gait cycles: a push or a stale reading does not take over the roll "
+                          "row); 0 = learner.window"},
     )
     roll_gate: float = field(
         default=0.0,
