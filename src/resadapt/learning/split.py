@@ -197,6 +197,8 @@ class SplitResidualStep:
         """The one-call kernel, when every group's update is one compiled call."""
         self._fused = None
         self._learners = tuple(step.learner for step in self.steps)
+        self._bound = tuple(zip(self.steps, self._learners, strict=True))
+        self._first, self._others = self.steps[0], self.steps[1:]
         if self._kernels is None or not self._check_fused:
             return
         handles = [step.compiled_update() for step in self.steps]
@@ -228,17 +230,15 @@ class SplitResidualStep:
         """Every group learns its rows of the held sample and corrects them; the assembled,
         floored and gain-checked (a, b) of this step (arrays owned by the split, valid until
         the next call). ``fresh``, ``usable`` and ``ydd`` None as in ResidualStep.update."""
-        steps = self.steps
-        learners = self._learners
-        for k in range(len(steps)):  # a group's learner swapped in: its arrays are others
-            if steps[k].learner is not learners[k]:
+        for step, learner in self._bound:  # a group's learner swapped in: its arrays are others
+            if step.learner is not learner:
                 self._bind()
                 break
         fused = self._fused
         if fused is None:
             return self._update_numpy(ydd, a_bar, b_bar, fresh, usable)
-        label = steps[0].begin_update(ydd, fresh, usable)
-        for step in steps[1:]:
+        label = self._first.begin_update(ydd, fresh, usable)
+        for step in self._others:
             step.begin_update(ydd, fresh, usable)
         if (label.__class__ is not np.ndarray or a_bar.__class__ is not np.ndarray
                 or b_bar.__class__ is not np.ndarray):  # lists: as float arrays
