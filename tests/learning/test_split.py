@@ -240,3 +240,36 @@ def test_a_swapped_learner_is_followed():
     assert r.compiled and r.steps[1].learner.n_samples == s.steps[1].learner.n_samples > 0
     for x, y in zip(rec_r, rec_s, strict=True):
         assert _same(x[:2], y[:2])
+
+
+def test_learn_then_correct_is_update():
+    """The two-call form (what a controller with its own order, or the diagnose recorder,
+    uses) gives the compiled update's numbers and counters."""
+    one, two = split(check=0.6), split(check=0.6)
+    data = list(samples(200, events=True))
+    measured, fresh_now = None, True
+    for u, a_bar, b_bar, ydd, fresh in data:
+        a1, b1 = one.update(measured, a_bar, b_bar, fresh_now)
+        two.learn(measured, fresh_now)
+        a2, b2 = two.correct(a_bar, b_bar)
+        np.testing.assert_array_equal(a1, a2)
+        np.testing.assert_array_equal(b1, b2)
+        one.hold(u)
+        two.hold(u)
+        measured, fresh_now = ydd, fresh
+    counters = ("learned", "refused", "skipped", "gated", "fallbacks")
+    assert [getattr(one, c) for c in counters] == [getattr(two, c) for c in counters]
+    assert one.fallbacks > 0 and one.skipped > 0
+
+
+def test_reset_forgets_everything():
+    data = list(samples(120, events=True))
+    used, fresh = split(floors=(0.0, 0.5)), split(floors=(0.0, 0.5))
+    drive(used, data)
+    used.reset()
+    assert (used.learned, used.fallbacks, used.floor_fallbacks) == (0, 0, (0, 0))
+    rec_used, rec_fresh = [], []
+    drive(used, data, rec_used)
+    drive(fresh, data, rec_fresh)
+    for x, y in zip(rec_used, rec_fresh, strict=True):
+        assert _same(x, y)
