@@ -694,15 +694,18 @@ class BipedController:
         (a profiler's timers, a recorder, a test's spy are honoured). :meth:`update` checks
         every step that nothing of this changed; the table is rebuilt when the residual step's
         learner (a restored window) or the QP's table changed."""
-        qp_table = self.qp.step_table(self.outputs.eta, self.u, self.torque)
-        residual = self.residual
+        # the cheap tests first: a profiled run meets its timers here every step
         d = self.__dict__
-        if (qp_table is None or self.nominal.table is None or self.adaptive is not None
-                or self.observer is not None or self.span is not None or "model_terms" in d
-                or "learn_and_correct" in d):
+        residual = self.residual
+        if ("model_terms" in d or "learn_and_correct" in d or self.nominal.table is None
+                or self.adaptive is not None or self.observer is not None
+                or self.span is not None):
             return None
         if residual is not None and any(
                 name in residual.__dict__ for name in ("update", "begin_update", "hold")):
+            return None
+        qp_table = self.qp.step_table(self.outputs.eta, self.u, self.torque)
+        if qp_table is None:
             return None
         table = self._whole
         if (table is None or q is not self._bound_q or qd is not self._bound_qd
