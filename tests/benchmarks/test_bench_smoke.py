@@ -77,7 +77,13 @@ def test_targets_and_machine_are_reported(report):
                                   "daqp_direct.median_us <= 1.5"]
         assert ratio["value"] == pytest.approx(ratio["numerator"] / ratio["denominator"],
                                                abs=1e-3)
-        assert f"{robot}.breakdown_us.learner / learner.update_us <= 3" in report["targets"]
+        ratio = report["targets"][f"{robot}.breakdown_us.learner / {robot}.learner_kernel."
+                                  "update_us <= 3"]
+        assert ratio["denominator"] == report[robot]["learner_kernel"]["update_us"] > 0
+        windows = report[robot]["learner_kernel"]["windows"]
+        assert windows and all(_positive(w["update_us"]) for w in windows)
+        assert sum(w["update_us"] for w in windows) == pytest.approx(ratio["denominator"],
+                                                                      abs=2e-3)
 
 
 def test_sweep_scaling_script_reports_a_ratio_and_equal_tables():

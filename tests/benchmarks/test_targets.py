@@ -10,7 +10,8 @@ from resadapt.experiments.bench.learner import batched_traffic
 
 def _report(step_us=20.0, learner_us=3.0, qp_us=4.0):
     robot = {"control_step_us_median": step_us, "realtime_factor": 30.0,
-             "breakdown_us": {"learner": learner_us, "qp_solve": qp_us}}
+             "breakdown_us": {"learner": learner_us, "qp_solve": qp_us},
+             "learner_kernel": {"update_us": 1.2}}
     return {"learner": {"speedup": 8.0, "speedup_k1000": 25.0, "batched_speedup": 9.0,
                         "update_us": 1.5},
             "biped": robot, "qp": {"biped": {"solvers": {"daqp_direct": {"median_us": 3.0}}}}}
@@ -19,8 +20,12 @@ def _report(step_us=20.0, learner_us=3.0, qp_us=4.0):
 def test_each_target_has_its_value_and_verdict():
     out = targets.evaluate(_report(), ["biped"])
     assert out["biped.control_step_us_median <= 25"] == {"value": 20.0, "met": True}
-    learner = out["biped.breakdown_us.learner / learner.update_us <= 3"]
-    assert learner == {"value": 2.0, "met": True, "numerator": 3.0, "denominator": 1.5}
+    # the robot's own learner kernel, not learner.update_us (d = m = 6), is the denominator
+    learner = out["biped.breakdown_us.learner / biped.learner_kernel.update_us <= 3"]
+    assert {k: learner[k] for k in ("value", "met", "numerator", "denominator")} == {
+        "value": 2.5, "met": True, "numerator": 3.0, "denominator": 1.2}
+    assert "window" in learner["denominator_is"]
+    assert not any("learner.update_us" in key for key in out)
     qp = out["biped.breakdown_us.qp_solve / qp.biped.solvers.daqp_direct.median_us <= 1.5"]
     assert qp["value"] == pytest.approx(4.0 / 3.0, abs=1e-3) and qp["met"] is True
     assert out["learner.batched_speedup >= 20"]["met"] is False

@@ -407,3 +407,70 @@ def test_compiled_update_handle_is_the_update():
         ydd = 1.5 * a_bar @ u + b_bar
     assert steps[0].learned == steps[1].learned > 0
     assert steps[0].skipped == steps[1].skipped > 0
+
+
+def _in_place_and_fresh_arrays(steps, n, rng, swap_at=None):
+    """Drive steps[0] with the caller's own arrays filled in place (a controller's buffers:
+    bound after two calls) and steps[1] with new arrays every step; assert they agree bit for
+    bit, step by step. ``swap_at``: from that step on steps[0] gets other buffers."""
+    d, m = 4, 4
+    bufs = [(np.zeros(d), np.zeros((d, m)), np.zeros(d)) for _ in range(2)]
+    a_res = 2.0 * rng.normal(0, 1, (d, m))
+    have = False
+    for t in range(n):
+        a_bar = np.eye(d) + 0.2 * rng.normal(0, 1, (d, m))
+        b_bar = rng.normal(0, 1, d)
+        ydd, ab, bb = bufs[int(swap_at is not None and t >= swap_at)]
+        ab[:] = a_bar
+        bb[:] = b_bar
+        fresh, usable = t % 17 != 5, t % 23 != 7
+        if t == 60:
+            ydd[1] = np.nan  # refused
+        a1, b1 = steps[0].update(ydd if have else None, ab, bb, fresh, usable)
+        a2, b2 = steps[1].update(ydd.copy() if have else None, a_bar.copy(), b_bar.copy(),
+                                 fresh, usable)
+        np.testing.assert_array_equal(a1, a2)
+        np.testing.assert_array_equal(b1, b2)
+        np.testing.assert_array_equal(steps[0]._ws, steps[1]._ws)
+        u = rng.normal(0, 2, m)
+        for s in steps:
+            s.hold(u)
+        have = True
+        ydd[:] = (a_bar + a_res) @ u + b_bar + 0.3
+        for bd, _, _ in bufs:
+            bd[:] = ydd
+    return bufs
+
+
+@pytest.mark.parametrize("check", [None, "symmetric", "hurwitz"])
+def test_update_with_the_callers_own_buffers_is_bit_identical(check):
+    """A caller that passes the same arrays every step (filled in place) is served through
+    the step's address table, one argument per call; the numbers are those of passing new
+    arrays every step, bit for bit, through refusals, skips, drops, fallbacks and the trust
+    options; other buffers are bound afresh."""
+    checks = {None: lambda: None, "symmetric": lambda: SymmetricGainCheck(0.5),
+              "hurwitz": lambda: HurwitzGainCheck(0.5)}
+    steps = [ResidualStep(SlidingWindowRidge(4, 4, window=12, ridge=1e-6), 4, 4,
+                          gain_check=checks[check](), gate=3.0, warm_start=4,
+                          excitation_floor=0.05, filter_alpha=0.7) for _ in range(2)]
+    bufs = _in_place_and_fresh_arrays(steps, 120, np.random.default_rng(21), swap_at=80)
+    assert all(x is y for x, y in zip(steps[0]._bound, bufs[1], strict=True))  # in use now
+    assert steps[1]._bound is None
+    counts = [(s.learned, s.refused, s.skipped, s.fallbacks, s.gated) for s in steps]
+    assert counts[0] == counts[1] and counts[0][0] > 0 and counts[0][1] == 1
+
+
+def test_binding_needs_float64_contiguous_arrays_and_a_new_learner_unbinds():
+    step = ResidualStep(SlidingWindowRidge(2, 2, window=5), 2, 2)
+    ydd, a_bar, b_bar = np.zeros(2), np.eye(2), np.zeros(2)
+    wide = np.zeros((2, 4))
+    for _ in range(3):
+        step.update(ydd, wide[:, ::2], b_bar)  # a strided view: converted, never bound
+    assert step._bound is None
+    for _ in range(3):
+        step.update(ydd, a_bar, b_bar)
+    assert step._bound is not None
+    step.set_learner(SlidingWindowRidge(2, 2, window=5))
+    assert step._bound is None
+    with pytest.raises(ShapeError):
+        step.update(np.zeros(1), a_bar, b_bar)

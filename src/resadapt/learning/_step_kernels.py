@@ -15,6 +15,9 @@ import math
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.core.errors import TypingError
+from numba.extending import overload
 
 from resadapt.learning import _step_layout as L
 from resadapt.learning._kernels import _solve, window_step
@@ -31,6 +34,7 @@ from resadapt.learning._layout import (
     S_MIN,
     S_N,
 )
+from resadapt.sim.mujoco_c import f64_array
 
 _OPTS = {"cache": True, "error_model": "numpy"}
 
@@ -649,3 +653,49 @@ def update_kernel(m: int, d: int, r: int):
         return 0
 
     return numba.njit(**_OPTS)(update)
+
+
+def _update_sized(ydd, a_bar, b_bar, ws, f, s, m, d, r):
+    """:func:`update_kernel` ``(m, d, r)`` from compiled code, the sizes literal (see the
+    overload)."""
+    raise NotImplementedError("_update_sized is called from compiled code")
+
+
+@overload(_update_sized)
+def _update_sized_impl(ydd, a_bar, b_bar, ws, f, s, m, d, r):
+    if not all(isinstance(x, types.IntegerLiteral) for x in (m, d, r)):
+        raise TypingError("_update_sized needs literal sizes")
+    kernel = update_kernel(m.literal_value, d.literal_value, r.literal_value)
+
+    def impl(ydd, a_bar, b_bar, ws, f, s, m, d, r):
+        return kernel(ydd, a_bar, b_bar, ws, f, s)
+    return impl
+
+
+@functools.cache
+def bound_update_kernel(m: int, d: int, r: int):
+    """``update(table) -> int``: :func:`update_kernel` on arrays given by address (the int64
+    ``table``, indices ``T_*`` of ``_step_layout``: ydd (at least r entries), a_bar, b_bar, ws,
+    f, s and their lengths). Same machine code on the same numbers, so the same results bit
+    for bit; what it saves is the call: numba unboxes each array argument (a few tenths of a
+    microsecond apiece, more with the caches cold between control steps), and this call has
+    one. The caller keeps every array in the table alive and unmoved (``ResidualStep`` holds
+    them and checks identity each step).
+
+    It reaches the update through a literal-size overload, not a captured dispatcher: numba's
+    disk cache keys a closure by its captured values, and a dispatcher pickles with a
+    per-process id (the kernel would compile afresh in every process); the sizes are the
+    captured values that tell kernels apart."""
+    m, d, r = int(m), int(d), int(r)
+    dm = d * m
+
+    def bound(table):
+        return _update_sized(f64_array(table[L.T_YDD], r),  # the kernel reads the r rows
+                             f64_array(table[L.T_A_BAR], dm).reshape((d, m)),
+                             f64_array(table[L.T_B_BAR], d),
+                             f64_array(table[L.T_WS], table[L.T_WS_LEN]),
+                             f64_array(table[L.T_F], table[L.T_F_LEN]),
+                             f64_array(table[L.T_S], table[L.T_S_LEN]).view(np.int64),
+                             m, d, r)
+
+    return numba.njit(**_OPTS)(bound)

@@ -50,6 +50,9 @@ EV_FRESH, EV_USABLE, EV_HAVE_YDD, EV_HELD = 1, 2, 4, 8
 # indexed [fresh][usable][have ydd][held since the last step]
 _EVENTS = [[[[float(f * EV_FRESH + u * EV_USABLE + y * EV_HAVE_YDD + h * EV_HELD)
               for h in (0, 1)] for y in (0, 1)] for u in (0, 1)] for f in (0, 1)]
+# The address table of a bound update (``_step_kernels.bound_update_kernel``): where the
+# caller's ydd, a_bar, b_bar and the step's and learner's arrays are, and their lengths.
+T_YDD, T_A_BAR, T_B_BAR, T_WS, T_F, T_S, T_WS_LEN, T_F_LEN, T_S_LEN, T_SIZE = range(10)
 # gate state of a control step, as recorded (``ResidualStep.gate_state``)
 GATE_USED, GATE_SHRUNK, GATE_REFUSED = 0, 1, 2
 

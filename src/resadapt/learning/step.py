@@ -79,6 +79,16 @@ from resadapt.learning._step_layout import (
     P_SKIPPED,
     P_WARM,
     P_WINDOW_STATS,
+    T_A_BAR,
+    T_B_BAR,
+    T_F,
+    T_F_LEN,
+    T_S,
+    T_S_LEN,
+    T_SIZE,
+    T_WS,
+    T_WS_LEN,
+    T_YDD,
     workspace_layout,
 )
 from resadapt.learning.window import SlidingWindowRidge
@@ -346,6 +356,7 @@ class ResidualStep:
         self._pred = np.zeros(d)
         self._no_ydd = np.zeros(d)
         self._pending = 0  # 1 after hold(): the forming sample becomes the held one
+        self._table = np.zeros(T_SIZE, dtype=np.int64)  # see _bind
         # the inputs of the last n + 2 holds, newest last (only with an input lag)
         self._lag = None
         if input_lag > 0.0:
@@ -388,11 +399,47 @@ class ResidualStep:
         self._refit()
         # a compiled sliding window is labelled, advanced and read in one kernel call
         self._fused = None
+        self._bound = self._seen = None
         if (self._kernels is not None and isinstance(learner, SlidingWindowRidge)
                 and learner.resolved_backend == "numba" and self._avg_u is None
                 and self._external_check is None):
             self._fused = self._kernels.update_kernel(self._m, self._d, self._r)
             self._f, self._s = learner._f, learner._s
+            self._bound_kernel = self._kernels.bound_update_kernel(self._m, self._d, self._r)
+            self._address_own_arrays()
+
+    def _address_own_arrays(self) -> None:
+        """The addresses of the step's and the learner's arrays in the table, nothing of the
+        caller's bound. (A step cannot be pickled or copied: it holds its kernel module. One
+        that could would have to call this on its copy, whose arrays live elsewhere.)"""
+        self._bound = self._seen = None
+        table = self._table
+        table[:] = 0
+        for at, length, x in ((T_WS, T_WS_LEN, self._ws), (T_F, T_F_LEN, self._f),
+                              (T_S, T_S_LEN, self._s)):
+            table[at], table[length] = x.ctypes.data, x.size
+
+    def _bind(self, ydd, a_bar, b_bar) -> None:
+        """After a compiled update: when the caller passed these same arrays last time too (a
+        controller's own buffers, filled in place), point the address table at them, so that
+        later updates with them are one call of one argument. The step keeps them referenced
+        (alive, and their memory unmoved: numpy refuses to resize a referenced array)."""
+        seen = self._seen
+        if seen is None or ydd is not seen[0] or a_bar is not seen[1] or b_bar is not seen[2]:
+            self._seen = (ydd, a_bar, b_bar)
+            return
+        if ydd.__class__ is not np.ndarray or a_bar.__class__ is not np.ndarray or (
+                b_bar.__class__ is not np.ndarray):
+            return
+        if any(x.dtype != np.float64 or not x.flags.c_contiguous for x in seen) or (
+                ydd.ndim != 1 or ydd.shape[0] < self._r or a_bar.shape != (self._d, self._m)
+                or b_bar.shape != (self._d,)):
+            return
+        table = self._table
+        table[T_YDD] = ydd.ctypes.data
+        table[T_A_BAR] = a_bar.ctypes.data
+        table[T_B_BAR] = b_bar.ctypes.data
+        self._bound = seen
 
     def _refit(self) -> None:
         """Excitation and own fit from the learner's window as it is now."""
@@ -434,25 +481,36 @@ class ResidualStep:
         """:meth:`learn` then :meth:`correct` in one call, the corrected (a, b) of this step;
         for a compiled sliding window, one compiled call. ``learned_now`` says whether the held
         sample was learned, ``fallback`` whether the gain check failed."""
+        bound = self._bound
+        if bound is not None and ydd is bound[0] and a_bar is bound[1] and b_bar is bound[2]:
+            # the arrays of the address table (see _bind): begin_update, then one call
+            if self._lag is not None and self._lag_count < self._lag_needed:
+                usable = False
+            self._ws[P_EVENT] = _EVENTS[fresh][usable][1][self._pending]
+            self._pending = 0
+            self._bound_kernel(self._table)  # shapes checked when bound
+            return self.a, self.b
         fused = self._fused
         if fused is None:
             if self._lag is not None and self._lag_count < self._lag_needed:
                 usable = False
             self.learn(ydd, fresh, usable)
             return self.correct(a_bar, b_bar)
-        ydd = self.begin_update(ydd, fresh, usable)
+        label = self.begin_update(ydd, fresh, usable)
         ws = self._ws
         try:
-            ok = fused(ydd, a_bar, b_bar, ws, self._f, self._s)
+            ok = fused(label, a_bar, b_bar, ws, self._f, self._s)
         except TypeError:  # not float64 arrays: lists, other dtypes, non-contiguous
-            ydd = np.ascontiguousarray(ydd, dtype=float)
-            ok = fused(ydd, np.ascontiguousarray(a_bar, dtype=float),
+            label = np.ascontiguousarray(label, dtype=float)
+            ok = fused(label, np.ascontiguousarray(a_bar, dtype=float),
                        np.ascontiguousarray(b_bar, dtype=float), ws, self._f, self._s)
         if ok < 0:
             raise ShapeError(
                 f"update expects ydd of shape ({self._d},) (at least {self._r} entries), a_bar "
-                f"({self._d}, {self._m}), b_bar ({self._d},); got {np.shape(ydd)}, "
+                f"({self._d}, {self._m}), b_bar ({self._d},); got {np.shape(label)}, "
                 f"{np.shape(a_bar)}, {np.shape(b_bar)}")
+        if ydd is not None:
+            self._bind(ydd, a_bar, b_bar)
         return self.a, self.b
 
     def compiled_update(self):

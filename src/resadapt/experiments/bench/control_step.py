@@ -5,12 +5,16 @@ Headline figures (median and p99 of the step [us], realtime factor) are medians 
 (``RobotSpec.bench_scenario``), after a warm-up run that loads the compiled kernels. The
 breakdown comes from one more run built with ``profile=true`` (the robot's own phase timers,
 ``timing_breakdown_us``), which adds ~0.2 us per timed call and so is kept out of the
-headline figures.
+headline figures. ``learner_kernel`` is the kernel cost of the sliding windows the robot's
+residual holds (:func:`~resadapt.experiments.bench.learner.windows_update_us`), timed right
+after: what its learner phase is compared with.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from resadapt.experiments.bench.learner import residual_windows, windows_update_us
 
 
 def benched_robots() -> list[tuple[str, str]]:
@@ -40,13 +44,16 @@ def bench_robot(robot: str, duration_s: float, repeats: int = 3,
                           overrides={**overrides, **extra}, duration_s=duration)
 
     # warm-up: loads every compiled kernel, some only at the first impacts (biped: < 1 s)
-    cold = execute(request(min(1.0, duration_s))).loop
+    residual = []
+    cold = execute(request(min(1.0, duration_s)),
+                   on_build=lambda built: residual.append(getattr(built, "residual", None))).loop
     runs = [execute(request(duration_s)).summary for _ in range(repeats)]
     medians = [s["timing"]["control_step_us_median"] for s in runs]
     p99s = [s["timing"]["control_step_us_p99"] for s in runs]
     rtfs = [s["timing"]["realtime_factor"] for s in runs]
     rtf = float(np.median(rtfs))
     profiled = execute(request(duration_s, profile="true")).summary["timing"]
+    windows = [] if residual[0] is None else residual_windows(residual[0])
     return {
         "scenario": scenario,
         "simulated_s": runs[-1]["survived_s"],
@@ -61,4 +68,8 @@ def bench_robot(robot: str, duration_s: float, repeats: int = 3,
         "cold_start_extra_ms": round(max(0.0, cold.wall_s - cold.survived_s / rtf) * 1e3, 1),
         "breakdown_us": profiled.get("breakdown_us"),
         "profiled_control_step_us_median": profiled["control_step_us_median"],
+        # the kernel work of this robot's learner phase, timed alone right after it: the
+        # learner_ratio target's denominator (targets.py says why)
+        "learner_kernel": windows_update_us(windows, repeats=3 if duration_s < 4.0 else 7,
+                                            steps=500 if duration_s < 4.0 else 3000),
     }

@@ -8,6 +8,9 @@ two figures measured in this process, so a busy machine slows both sides alike.
 - ``refit_us``: the same step done from scratch: write the sample into the window arrays,
   stack [U 1], form the normal equations and ``np.linalg.solve`` them.
 - ``*_k1000``: the same at k = 1000 (the update must not grow with k).
+- :func:`windows_update_us`: the same figure for the windows a robot's residual holds (each of
+  its shape and window length, summed): the denominator of that robot's in-loop learner
+  target.
 - ``biped_*``: d = m = 4, k = 100.
 - ``batched_per_robot_us``: one ``BatchedSlidingWindowRidge.learn`` over N = 1000 robots
   (numba threads on), divided by N; ``batched_speedup`` = ``update_us`` / that;
@@ -91,6 +94,43 @@ def _pair(m, d, k, repeats, steps, rng):
         upd.append(_time_updates(learner, u, y, steps))
         ref.append(_time_refits(refit, u, y, max(steps // 10, 20)))
     return float(np.median(upd)), float(np.median(ref))
+
+
+def residual_windows(residual) -> list:
+    """The sliding windows a residual learns with, in order: a ``ResidualStep``'s window, or
+    those of the steps a split residual is built from (its ``steps``, or its attributes that
+    are steps); empty for learners without a window (RLS)."""
+    from resadapt.learning.step import ResidualStep
+
+    if isinstance(residual, ResidualStep):
+        window = residual._window  # also inside a label-clipping wrapper
+        return [] if window is None else [window]
+    parts = getattr(residual, "steps", None)
+    if parts is None:
+        parts = [v for v in vars(residual).values() if isinstance(v, ResidualStep)]
+    return [w for part in parts for w in residual_windows(part)]
+
+
+def windows_update_us(windows, repeats: int = 7, steps: int = 3000, seed: int = 0) -> dict:
+    """The kernel cost of these windows' learning in one control step: for each, the figure
+    ``update_us`` is (one ``learn_one`` plus reading ``weight`` and ``bias``, window full),
+    timed on a fresh learner of its shape, window length, ridge and warm-up (the numbers it
+    learns do not change the work); ``update_us`` is their sum."""
+    rng = np.random.default_rng(seed)
+    rows, total = [], 0.0
+    for w in windows:
+        m, d, k = int(w.n_inputs), int(w.n_outputs), int(w.window)
+        u, y = _samples(rng, 4096, m, d)
+        learner = SlidingWindowRidge(m, d, window=k, ridge=w.ridge,
+                                     regularize_bias=w.regularize_bias,
+                                     min_samples=w.min_samples)
+        for t in range(k + 10):
+            learner.learn_one(u[t % 4096], y[t % 4096])
+        us = float(np.median([_time_updates(learner, u, y, steps)
+                              for _ in range(repeats)])) * 1e6
+        total += us
+        rows.append({"n_inputs": m, "n_outputs": d, "window": k, "update_us": round(us, 3)})
+    return {"update_us": round(total, 3), "windows": rows}
 
 
 def _batched(n_robots, m, d, k, repeats, steps, rng, parallel=True):

@@ -1,9 +1,10 @@
 """The performance targets, each checked against the figures of the same report.
 
 A target is ``(value, op, bound)`` where ``value`` is a dotted path into the report
-(``"learner.speedup"``) or a ratio of two (``"biped.breakdown_us.learner / learner.update_us"``:
-a cost inside the control step over the same kernel timed alone, in the same run). Every
-robot with a bench scenario gets the per-robot ones; its control-step bound is its spec's
+(``"learner.speedup"``) or a ratio of two (``"biped.breakdown_us.learner /
+biped.learner_kernel.update_us"``: a cost inside the control step over the same work timed
+alone, in the same run; :data:`DENOMINATORS` says what each denominator is). Every robot with
+a bench scenario gets the per-robot ones; its control-step bound is its spec's
 ``bench_step_us``.
 """
 
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-LEARNER_IN_LOOP_RATIO = 3.0  # in-loop learner phase / learner kernel update (d = m = 6)
+LEARNER_IN_LOOP_RATIO = 3.0  # in-loop learner phase / the robot's learner kernel update
 QP_IN_LOOP_RATIO = 1.5  # in-loop QP solve phase / DAQP called directly on the recorded QPs
 REALTIME_FACTOR = 5.0
 
@@ -31,11 +32,34 @@ def robot_targets(robot: str) -> tuple[tuple[str, str, float], ...]:
         out.append((f"{robot}.control_step_us_median", "<=", step_us))
     out += [
         (f"{robot}.realtime_factor", ">=", REALTIME_FACTOR),
-        (f"{robot}.breakdown_us.learner / learner.update_us", "<=", LEARNER_IN_LOOP_RATIO),
+        (f"{robot}.breakdown_us.learner / {robot}.learner_kernel.update_us", "<=",
+         LEARNER_IN_LOOP_RATIO),
         (f"{robot}.breakdown_us.qp_solve / qp.{robot}.solvers.daqp_direct.median_us", "<=",
          QP_IN_LOOP_RATIO),
     ]
     return tuple(out)
+
+
+# What each ratio target's denominator is and why it is the fair one (in the report too).
+DENOMINATORS = {
+    "learner_kernel.update_us": (
+        "the kernel cost of the learning this robot's learner phase does: one learn_one plus "
+        "reading weight and bias, window full, for each sliding window the robot's default "
+        "residual holds, of its own shape and window length, summed. The phase does that "
+        "work, so the ratio is what the control step adds around it (label, innovation test, "
+        "trust fit, corrected model, gain check, held sample, Python glue, caches cold); "
+        "learner.update_us (d = m = 6, k = 100) stays as the learner's own figure"),
+    "daqp_direct.median_us": (
+        "DAQP called directly on QPs recorded from this robot's loop: the same problems the "
+        "phase solves"),
+}
+
+
+def _denominator_note(path: str) -> str | None:
+    for tail, note in DENOMINATORS.items():
+        if path.strip().endswith(tail):
+            return note
+    return None
 
 
 def _lookup(report: dict, dotted: str):
@@ -57,8 +81,12 @@ def evaluate(report: dict, robots: list[str]) -> dict:
     for path, op, bound in targets:
         entry: dict = {}
         if "/" in path:
-            top, bottom = (_lookup(report, p) for p in path.split("/"))
+            top_path, bottom_path = path.split("/")
+            top, bottom = _lookup(report, top_path), _lookup(report, bottom_path)
             entry["numerator"], entry["denominator"] = top, bottom
+            note = _denominator_note(bottom_path)
+            if note is not None:
+                entry["denominator_is"] = note
             value = top / bottom if top is not None and bottom else None
             value = None if value is None else round(value, 3)
         else:
