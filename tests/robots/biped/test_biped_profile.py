@@ -37,6 +37,9 @@ def test_breakdown_has_every_phase_and_leaves_the_run_unchanged(controller):
     assert all(np.isfinite(v) and v >= 0 for v in breakdown.values())
     assert breakdown["control"] >= max(v for k, v in breakdown.items() if k != "control")
     assert profiled.robot.profiler.n_steps == 300
+    # the profiled run times the parts one call each; the plain one makes the whole-step call
+    assert profiled.robot.controller.by_phase and profiled.robot.controller._whole is None
+    assert plain.robot.controller._whole is not None
     assert plain.summary["metrics"] == profiled.summary["metrics"]
     for key in plain.series:
         np.testing.assert_array_equal(plain.series[key], profiled.series[key], err_msg=key)

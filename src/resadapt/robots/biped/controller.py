@@ -468,6 +468,7 @@ class BipedController:
         self._whole = self._whole_learner = self._whole_qp = None
         self._whole_guard = self._whole_record = self._whole_ws = None
         self._whole_own = False
+        self.by_phase = False  # True: always the parts one by one (a profiled run sets it)
 
     def torques_into(self, motors: np.ndarray) -> None:
         """From now on write the motor torques straight into ``motors`` (4, float64; e.g. the
@@ -564,25 +565,21 @@ class BipedController:
         else:
             ydd = span.ydd if span.update(out.dy, fresh) else None
         a, b = residual.update(ydd, a_bar, b_bar, fresh, usable)
-        self._collect_window()
-        return a, b
-
-    def _collect_window(self) -> None:
-        """The sample the residual step learned this step, to this stance's first window."""
         windows = self.windows
-        if windows is not None and not windows.full[self.stance] and self.residual.learned_now:
-            windows.collect(self.stance, self.residual.covariate, self.residual.label)
+        if windows is not None and not windows.full[self.stance] and residual.learned_now:
+            windows.collect(self.stance, residual.covariate, residual.label)
+        return a, b
 
     def update(self, q: np.ndarray, qd: np.ndarray, fresh: bool = True) -> np.ndarray:
         """Motor torques [N m] for the readings (q, qd) (``fresh`` False: a held reading).
 
         The returned array is reused by the next call. One compiled call
         (:func:`residual_step_kernel`, :func:`nominal_step_kernel`) when :meth:`step_table`
-        gives a table, else :meth:`update_by_phase`: the same numbers either way (tested step
-        by step). Why one call: each compiled call made from the loop costs its dispatch and,
-        since the plant's step evicts the caches in between, 2-3x its warm time, and each line
-        of Python between the calls runs cold as well (docs/biped.md, "Speed of the control
-        step").
+        gives a table, else (and always with ``by_phase``) :meth:`update_by_phase`: the same
+        numbers either way (tested step by step). Why one call: each compiled call made from
+        the loop costs its dispatch and, since the plant's step evicts the caches in between,
+        2-3x its warm time, and each line of Python between the calls runs cold as well
+        (docs/biped.md, "Speed of the control step").
         """
         residual = self.residual
         whole = self._whole
@@ -595,12 +592,12 @@ class BipedController:
                     or "hold" in rd or "begin_update" in rd
                     or "solve" in qpd or "build" in qpd or "solve" in ipd
                     or solver.solve is not solve or cls.solve is not cls_solve
-                    or self.adaptive is not None or self.nominal.table is None
+                    or self.adaptive is not None or self.nominal.table is None or self.by_phase
                     or self.outputs.alpha is not self._bound_alpha
                     or (residual is not None and residual.learner is not self._whole_learner)):
                 whole = None
         if whole is None:
-            whole = self.step_table(q, qd)
+            whole = None if self.by_phase else self.step_table(q, qd)
             if whole is None:
                 return self.update_by_phase(q, qd, fresh)
         out = self.outputs

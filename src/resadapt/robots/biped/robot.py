@@ -159,6 +159,9 @@ class BipedRobot(SampleAccounting):
         from resadapt.sim.profile import profile_robot
 
         c = self.controller
+        # the parts one call each, so that each phase has its own timer (the whole-step call
+        # would give way to the timers below too, after its checks every step)
+        c.by_phase = True
         learning = c if c.residual is not None else None
         profile_robot(self, [
             (self.latency, "read", "estimation"),
