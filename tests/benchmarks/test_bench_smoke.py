@@ -44,8 +44,10 @@ def _positive(value) -> bool:
 
 @pytest.fixture(scope="module")
 def report():
+    # a hang guard, not a speed bound: from a fresh clone the bench compiles every kernel
+    # (measured 192 s on the loaded 2-core VM), beside the other test worker's compiles
     proc = subprocess.run([sys.executable, "-m", "resadapt", "bench", "--json", "--quick"],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=1500)
     assert proc.returncode == 0, proc.stderr[-2000:]
     last = proc.stdout.strip().splitlines()[-1]
     return json.loads(last)
