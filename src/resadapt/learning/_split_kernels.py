@@ -21,8 +21,6 @@ kernels' sources (``FINGERPRINT``), so an edit to them recompiles it.
 from __future__ import annotations
 
 import functools
-import zlib
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -30,6 +28,7 @@ from numba.core import types
 from numba.core.errors import TypingError
 from numba.extending import overload, register_jitable
 
+from resadapt._compiled import sources_checksum
 from resadapt.learning import _step_layout as L
 from resadapt.learning._step_kernels import gain_passes, update_kernel
 from resadapt.learning.split import (
@@ -50,8 +49,7 @@ _OPTS = {"cache": True, "error_model": "numpy"}  # as the step kernels'
 
 # the compiled code of this kernel holds the learning kernels' code too: their sources'
 # checksum is part of its cache key (numba checks only this file's time stamp)
-FINGERPRINT = zlib.crc32(b"".join(
-    p.read_bytes() for p in sorted(Path(__file__).parent.glob("_*.py"))))
+FINGERPRINT = sources_checksum("learning/_*.py")
 
 
 def group_kernel(kernel, m: int, d: int, r: int) -> bool:

@@ -43,12 +43,11 @@ from __future__ import annotations
 
 import math
 import time
-import zlib
-from pathlib import Path
 
 import numba
 import numpy as np
 
+from resadapt._compiled import sources_checksum
 from resadapt.control.clf import RESCLF
 from resadapt.learning import make_learner
 from resadapt.learning._step_kernels import update_kernel
@@ -149,20 +148,10 @@ R_END = M_SIZE + 11
 RESIDUAL_UPDATE = update_kernel(4, 4, 4)
 
 
-def _sources_checksum() -> int:
-    """A checksum of the sources whose code the whole-step kernels compile in: numba checks
-    only the time stamp of the file a cached kernel is defined in, so an edit of the learning
-    kernels, the QP's or MuJoCo's call code would otherwise leave the old code cached here."""
-    here = Path(__file__).resolve().parent
-    package = here.parent.parent
-    files = [*sorted(here.glob("*.py")), *sorted((package / "learning").glob("_*.py")),
-             *sorted((package / "control").glob("*.py")), package / "sim" / "mujoco_c.py"]
-    return zlib.crc32(b"".join(p.read_bytes() for p in files))
-
-
 def _whole_step_kernels(fingerprint: int):
-    """The two whole-step kernels, compiled with ``fingerprint`` (:func:`_sources_checksum`)
-    as a closure cell: numba's disk cache keys a closure on its cells."""
+    """The two whole-step kernels, compiled with ``fingerprint`` (the checksum of the sources
+    they compile in: the biped's, the learning kernels, the QP's and MuJoCo's call code) as a
+    closure cell: numba's disk cache keys a closure on its cells (:mod:`resadapt._compiled`)."""
 
     def nominal_step_kernel(stance, fresh, table, first):
         """The nominal controller's whole step in one compiled call: :func:`model_table_kernel`
@@ -229,7 +218,8 @@ def _whole_step_kernels(fingerprint: int):
             numba.njit(cache=True)(residual_step_kernel))
 
 
-nominal_step_kernel, residual_step_kernel = _whole_step_kernels(_sources_checksum())
+nominal_step_kernel, residual_step_kernel = _whole_step_kernels(sources_checksum(
+    "robots/biped/*.py", "learning/_*.py", "control/*.py", "sim/mujoco_c.py"))
 
 
 _clock = time.perf_counter
