@@ -18,6 +18,7 @@ import functools
 import numpy as np
 from numba import njit
 
+from resadapt import _compiled  # noqa: F401  (locks numba's cache index: see there)
 from resadapt.learning._layout import (
     F_CHURN_RATIO,
     F_PIVOT_RTOL,

@@ -36,6 +36,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from resadapt import _compiled  # noqa: F401  (locks numba's cache index: see there)
+
 # lanes per chunk: a multiple of the vector width (4 float64 in AVX2); the per-lane scratch of
 # a chunk (about 200 rows) then stays in the 32 KB level-1 cache
 CHUNK = 16

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 
+from resadapt import _compiled  # noqa: F401  (locks numba's cache index: see there)
 from resadapt.errors import ConfigError, UnknownChoiceError
 from resadapt.robots.spec import CONTROLLERS, RobotSpec, Scenario
 
