@@ -27,6 +27,7 @@ import time
 
 import numpy as np
 
+from resadapt.experiments.bench.control_step import alternating_step_medians
 from resadapt.robots.biped import SPEC
 from resadapt.sim.loop import run_loop
 
@@ -58,13 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--controller", default="residual")
     args = p.parse_args(argv)
 
-    for fused in (True, False):  # warm-up: load every compiled kernel
-        run_loop(_robot(args.controller, fused), 0.5)
-    steps: dict[bool, list[float]] = {True: [], False: []}
-    for _ in range(args.rounds):
-        for fused in (True, False):
-            result = run_loop(_robot(args.controller, fused), args.duration)
-            steps[fused].append(float(np.median(result.control_step_us)))
+    steps = alternating_step_medians(lambda fused: _robot(args.controller, fused),
+                                     (True, False), args.rounds, args.duration, warm_s=0.5)
 
     robot = _robot(args.controller, True)
     run_loop(robot, 0.5)  # a state mid-walk

@@ -29,6 +29,7 @@ import time
 
 import numpy as np
 
+from resadapt.experiments.bench.control_step import alternating_step_medians
 from resadapt.robots.biped import SPEC
 from resadapt.robots.biped import controller as biped_controller
 from resadapt.sim.loop import run_loop
@@ -137,13 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--controller", default="residual")
     args = p.parse_args(argv)
 
-    for whole in (True, False):  # warm-up: load every compiled kernel
-        run_loop(_robot(args.controller, whole), 1.0)
-    steps: dict[bool, list[float]] = {True: [], False: []}
-    for _ in range(args.rounds):
-        for whole in (True, False):
-            result = run_loop(_robot(args.controller, whole), args.duration)
-            steps[whole].append(float(np.median(result.control_step_us)))
+    steps = alternating_step_medians(lambda whole: _robot(args.controller, whole),
+                                     (True, False), args.rounds, args.duration, warm_s=1.0)
     whole_us, parts_us = float(np.median(steps[True])), float(np.median(steps[False]))
     print(json.dumps({
         "controller": args.controller,

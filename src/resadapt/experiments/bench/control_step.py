@@ -29,6 +29,24 @@ def benched_robots() -> list[tuple[str, str]]:
     return out
 
 
+def alternating_step_medians(make_robot, variants, rounds: int, duration_s: float,
+                             warm_s: float) -> dict:
+    """The closed-loop control step median [us] of each variant, one per round: every round
+    runs a fresh ``make_robot(variant)`` of each variant in turn for ``duration_s``, so that a
+    busy machine slows them alike; one ``warm_s`` run of each first loads every compiled
+    kernel. ``{variant: [median per round]}``."""
+    from resadapt.sim.loop import run_loop
+
+    for variant in variants:
+        run_loop(make_robot(variant), warm_s)
+    medians: dict = {variant: [] for variant in variants}
+    for _ in range(rounds):
+        for variant in variants:
+            result = run_loop(make_robot(variant), duration_s)
+            medians[variant].append(float(np.median(result.control_step_us)))
+    return medians
+
+
 def bench_robot(robot: str, duration_s: float, repeats: int = 3,
                 scenario: str | None = None, overrides: dict | None = None) -> dict:
     """Closed-loop timing of ``robot`` with the residual controller (see module docstring);
