@@ -47,3 +47,56 @@ def test_numba_cache_index_updates_wait_for_each_other(tmp_path):
     assert saved.wait(30)
     worker.join()
     assert cache.load("key") == b"code"
+
+
+def test_clock_ns_is_the_monotonic_clock():
+    """clock_ns reads time.monotonic_ns's clock: bracketed by it, and advancing as it does."""
+    import time
+
+    from resadapt._compiled import clock_ns
+
+    clock_ns()  # compile or load first
+    m0 = time.monotonic_ns()
+    k0 = clock_ns()
+    m1 = time.monotonic_ns()
+    time.sleep(0.02)
+    m2 = time.monotonic_ns()
+    k1 = clock_ns()
+    m3 = time.monotonic_ns()
+    assert isinstance(k0, int)
+    assert m0 <= k0 <= m1 and m2 <= k1 <= m3
+    assert m2 - m1 <= k1 - k0 <= m3 - m0
+
+
+def test_clock_ns_is_monotone_inside_compiled_code():
+    import numba
+    import numpy as np
+
+    from resadapt._compiled import clock_cost_ns, clock_ns
+
+    @numba.njit
+    def readings(n):
+        out = np.empty(n, dtype=np.int64)
+        for i in range(n):
+            out[i] = clock_ns()
+        return out
+
+    values = readings(10_000)
+    assert (np.diff(values) >= 0).all() and values[-1] > values[0]
+    assert 0.0 < clock_cost_ns(calls=1000, repeats=2) < 1e5
+
+
+def test_kernels_calling_clock_ns_load_from_the_disk_cache(tmp_path):
+    """No process-specific address in the machine code: a fresh process loads the cached
+    kernel instead of compiling it."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("from resadapt._compiled import _clock_loop_ns as f; f(3); "
+            "print(sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()))")
+    env = dict(os.environ, PYTHONPATH=str(PACKAGE.parent), NUMBA_CACHE_DIR=str(tmp_path))
+    runs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                           text=True, check=True).stdout.split() for _ in range(2)]
+    assert runs[0] == ["0", "1"]  # compiled and saved in the empty cache
+    assert runs[1] == ["1", "0"]  # loaded

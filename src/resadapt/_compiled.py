@@ -1,5 +1,6 @@
 """What the package's compiled (numba) kernels share: the cache key of a kernel that compiles
-in code from other files, and a lock on numba's cache index (below).
+in code from other files, a lock on numba's cache index (below), and :func:`clock_ns`, the
+monotonic clock a kernel reads to time its own phases (:class:`resadapt.sim.profile.StampProfiler`).
 
 numba's disk cache checks only the time stamp of the file a cached kernel is defined in. A
 kernel whose machine code holds callees from other files (the biped's whole control step, the
@@ -9,8 +10,10 @@ captures :func:`sources_checksum` of those files, which numba's cache key includ
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import os
+import time
 import zlib
 from pathlib import Path
 
@@ -75,3 +78,67 @@ def lock_numba_cache() -> bool:
 
 
 lock_numba_cache()
+
+
+# -- a clock for compiled code ---------------------------------------------------------------
+# clock_gettime(CLOCK_MONOTONIC), the clock of time.monotonic_ns, called from the compiled code
+# itself: glibc answers it in user space (the vDSO; no system call with the TSC clock source),
+# so a kernel can stamp its phase boundaries for tens of nanoseconds each. The call is emitted
+# as a plain external call by name (an intrinsic below), which the JIT links against the
+# process's libc when the machine code loads: nothing process-specific (no function pointer,
+# as a ctypes callee would bake in) enters the code, so kernels calling it cache on disk.
+import numba  # noqa: E402  (after the lock above is installed)
+from llvmlite import ir  # noqa: E402
+from numba import types  # noqa: E402
+from numba.core import cgutils  # noqa: E402
+from numba.extending import intrinsic  # noqa: E402
+
+CLOCK_MONOTONIC = getattr(time, "CLOCK_MONOTONIC", None)
+# struct timespec {time_t tv_sec; long tv_nsec;}: two C longs on the LP64 POSIX systems
+_LONG_BITS = 8 * ctypes.sizeof(ctypes.c_long)
+
+
+@intrinsic
+def _monotonic_ns(typingctx):
+    """clock_gettime(CLOCK_MONOTONIC) as int64 nanoseconds (tv_sec * 1e9 + tv_nsec)."""
+    if CLOCK_MONOTONIC is None:  # not POSIX: no clock_gettime to call
+        return None
+    sig = types.int64()
+
+    def codegen(context, builder, signature, args):
+        i32, i64, long_t = ir.IntType(32), ir.IntType(64), ir.IntType(_LONG_BITS)
+        timespec = ir.LiteralStructType([long_t, long_t])
+        fnty = ir.FunctionType(i32, [i32, timespec.as_pointer()])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "clock_gettime")
+        ts = cgutils.alloca_once(builder, timespec)
+        builder.call(fn, [ir.Constant(i32, CLOCK_MONOTONIC), ts])
+        sec = builder.sext(builder.load(cgutils.gep_inbounds(builder, ts, 0, 0)), i64)
+        nsec = builder.sext(builder.load(cgutils.gep_inbounds(builder, ts, 0, 1)), i64)
+        return builder.add(builder.mul(sec, ir.Constant(i64, 1_000_000_000)), nsec)
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def clock_ns():
+    """The monotonic clock [ns, int64] of ``time.monotonic_ns``, read from compiled code (a
+    kernel calls it between its phases; about 20-40 ns a call on Linux, see
+    ``clock_cost_ns``) or from Python (through numba's dispatch, ~0.2 us: use
+    ``time.monotonic_ns`` there). Differences of two readings are elapsed nanoseconds."""
+    return _monotonic_ns()
+
+
+@numba.njit(cache=True)
+def _clock_loop_ns(n):
+    t0 = clock_ns()
+    for _ in range(n - 1):
+        clock_ns()
+    return clock_ns() - t0
+
+
+def clock_cost_ns(calls: int = 20_000, repeats: int = 5) -> float:
+    """The cost [ns] of one :func:`clock_ns` call inside compiled code: the fastest of
+    ``repeats`` timed loops of ``calls`` calls, divided by the calls (warm caches: a kernel's
+    first stamp after the plant's step may take longer)."""
+    _clock_loop_ns(2)  # compile or load
+    return min(_clock_loop_ns(calls) for _ in range(repeats)) / calls

@@ -19,6 +19,10 @@ A robot that was never profiled runs its plain methods: profiling costs nothing 
     ...run...
     profiler.medians_us()              # {"estimation": ..., "qp_build": ..., "other": ...,
                                        #  "control": ...}
+
+A step made in one compiled call has no Python methods to wrap: :class:`StampProfiler` (a
+StepProfiler) gives it an array of clock stamps that the compiled code writes itself, at its
+phase boundaries (the convention is in that class's docstring).
 """
 
 from __future__ import annotations
@@ -97,11 +101,15 @@ class StepProfiler:
             out = timed(*args, **kwargs)
             total = clock() - t0
             if len(self._steps) < self.capacity:
-                self._steps.append(np.append(self._acc, total))
+                self._close_step(total)
             return out
 
         step.__wrapped__ = fn  # type: ignore[attr-defined]
         setattr(robot, method, step)
+
+    def _close_step(self, total: float) -> None:
+        """Keep this step's phases and its whole time ``total`` [s]."""
+        self._steps.append(np.append(self._acc, total))
 
     @property
     def n_steps(self) -> int:
@@ -130,16 +138,126 @@ class StepProfiler:
         return out
 
 
-def profile_robot(robot, phases: Iterable[tuple[object | None, str, str]]) -> StepProfiler:
+def profile_robot(robot, phases: Iterable[tuple[object | None, str, str]],
+                  stamped: Iterable[str] = (), within: str = OTHER) -> StepProfiler:
     """Give ``robot`` its profiler (``robot.profiler``): every ``(owner, method, phase)`` of
     ``phases`` timed in that order, then ``robot.control`` attached. An owner of None is a part
-    this robot does not have (no sensor guard, no residual step) and is passed over. Once per
-    robot: a robot already profiled keeps its profiler."""
+    this robot does not have (no sensor guard, no residual step) and is passed over. With
+    ``stamped`` phase names the profiler is a :class:`StampProfiler` of those phases, run
+    inside the Python phase ``within`` (the robot hands ``robot.profiler.address`` to its
+    compiled step). Once per robot: a robot already profiled keeps its profiler."""
     if robot.profiler is not None:
         return robot.profiler
-    p = robot.profiler = StepProfiler()
+    stamped = tuple(stamped)
+    p = robot.profiler = StampProfiler(stamped, within) if stamped else StepProfiler()
     for owner, method, phase in phases:
         if owner is not None:
             p.wrap(owner, method, phase)
     p.attach(robot)
     return p
+
+
+class StampProfiler(StepProfiler):
+    """A :class:`StepProfiler` whose step is (partly) one compiled call that stamps the
+    boundaries of its own phases.
+
+    The convention, for a robot whose compiled step times its phases:
+
+    * **Stamps.** The profiler owns ``stamps``, an int64 array of ``len(phases) + 1`` entries.
+      The compiled step writes :func:`resadapt._compiled.clock_ns` into ``stamps[0]`` where the
+      first phase begins and into ``stamps[i + 1]`` where phase ``i`` ends (and phase ``i + 1``
+      begins), in the order of ``phases``; phase ``i`` is ``stamps[i + 1] - stamps[i]``. A
+      phase the step skips this time (no learning on the nominal controller) is stamped anyway,
+      with an empty interval: all ``len(phases) + 1`` stamps or none, in nondecreasing order.
+    * **Table entry.** The step takes ``address`` (the stamps' address, an int64) through its
+      address table, in an entry the robot's table layout names (the biped's ``S_STAMPS``).
+      Address 0 means not profiling: the kernel then makes no clock call (one branch on the
+      entry at each boundary), so an unprofiled robot's table holds 0 there and runs the
+      same machine code, untimed.
+    * **Declaring it.** ``profile_robot(robot, python_phases, stamped=phases)`` (or
+      ``StampProfiler(phases)`` and :meth:`attach`) builds the profiler; the robot then puts
+      ``profiler.address`` into its step's table. Python-side phases (a sensor guard, an
+      estimator) are wrapped as for a StepProfiler and compose with the stamped ones.
+    * **Closing.** After each ``control`` call the attached wrapper folds the stamps into the
+      step's phases (:meth:`collect`) and clears them. A step that makes several stamped calls
+      calls :meth:`collect` after each (their phases add up); a step that made none (a
+      phase-by-phase step, or the first steps before the compiled path binds) is left out of
+      :meth:`samples_us` and :meth:`medians_us`, which describe the stamped path (how many
+      steps it ran: ``n_stamped`` of ``n_steps``).
+
+    The stamped call runs inside the Python phase ``within`` (``other``: the exclusive time of
+    ``control`` itself, unless the call is made in a wrapped method): its stamped time is moved
+    from there to the stamped phases, so ``other`` is the step's total minus every timed phase,
+    stamps included. Each interval between two stamps holds about one clock call (the end of
+    the call that opened it, the start of the call that closes it) and the step one more
+    around the first and last stamps: these, ``stamp_cost_ns`` each (:func:`clock_cost_ns`,
+    measured once per profiler on warm caches), are charged to ``profiler`` instead (a phase
+    is never made negative by it).
+    """
+
+    def __init__(self, phases: Iterable[str], within: str = OTHER, capacity: int = 1 << 16,
+                 clock: Callable[[], float] = time.perf_counter,
+                 stamp_cost_ns: float | None = None):
+        super().__init__(capacity, clock)
+        self.stamp_phases = tuple(phases)
+        if not self.stamp_phases or len(set(self.stamp_phases)) != len(self.stamp_phases):
+            raise ValueError(f"stamped phases must be distinct names, got {self.stamp_phases!r}")
+        if OTHER in self.stamp_phases or PROFILER in self.stamp_phases or (
+                TOTAL in self.stamp_phases):
+            raise ValueError(f"{OTHER!r}, {PROFILER!r} and {TOTAL!r} are the profiler's own")
+        self.stamps = np.zeros(len(self.stamp_phases) + 1, dtype=np.int64)
+        self._stamped_idx = np.array([self._phase(name) for name in self.stamp_phases])
+        self._within = self._phase(within)
+        self._own = self._phase(PROFILER)
+        if stamp_cost_ns is None:
+            from resadapt._compiled import clock_cost_ns
+
+            stamp_cost_ns = clock_cost_ns()
+        self.stamp_cost_ns = float(stamp_cost_ns)
+        self._flags: list[bool] = []
+        self._collected = False
+
+    @property
+    def address(self) -> int:
+        """The stamps' address, the compiled step's table entry (0 there: not profiling)."""
+        return self.stamps.ctypes.data
+
+    def collect(self) -> bool:
+        """Fold the stamps the compiled step wrote into this step's phases and clear them;
+        False if it wrote none since the last collection."""
+        st = self.stamps
+        if st[0] == 0:
+            return False
+        if (st == 0).any() or (np.diff(st) < 0).any():
+            raise RuntimeError(f"the compiled step left incomplete or unordered stamps {st}: "
+                               "it must write all of them, in order, or none")
+        cost = self.stamp_cost_ns * 1e-9
+        raw = np.diff(st) * 1e-9
+        net = np.maximum(raw - cost, 0.0)
+        acc = self._acc
+        acc[self._stamped_idx] += net
+        acc[self._within] -= (st[-1] - st[0]) * 1e-9 + cost
+        acc[self._own] += float(np.sum(raw - net)) + cost
+        st[:] = 0
+        self._collected = True
+        return True
+
+    def _close_step(self, total: float) -> None:
+        self.collect()
+        self._flags.append(self._collected)
+        self._collected = False
+        super()._close_step(total)
+
+    @property
+    def n_stamped(self) -> int:
+        """The profiled steps whose compiled call wrote stamps."""
+        return sum(self._flags)
+
+    def samples_us(self) -> dict[str, np.ndarray]:
+        """Per-step times [us] of the stamped steps (see the class doc): every phase and the
+        whole ``control`` call."""
+        rows = super().samples_us()
+        flags = np.array(self._flags, dtype=bool)
+        if not rows or not flags.any():
+            return {}
+        return {name: values[flags] for name, values in rows.items()}
