@@ -47,7 +47,7 @@ from resadapt.learning._step_layout import (
 )
 from resadapt.learning.step import ResidualStep
 
-__all__ = ["SplitResidualStep"]
+__all__ = ["SplitResidualStep", "row_orders"]
 
 # The head of the split's float workspace (counters and this step's outcome; the kernels in
 # _split_kernels read and write it). The counters are the split's, over all groups: a sample is
@@ -158,9 +158,7 @@ class SplitResidualStep:
                     raise ConfigError(f"floors[{k}]: group {groups[k]} has a row without a "
                                       f"diagonal gain (n_inputs={m})")
                 floor[k] = q
-        # row order of each group's step: its rows, then the others ascending
-        self._perm = np.array([list(g) + [i for i in range(d) if i not in g] for g in groups],
-                              dtype=np.int64)
+        self._perm = np.array(row_orders(groups, d), dtype=np.int64).reshape(len(groups), d)
         self._kernels = load_kernels(backend)
 
         lay = split_layout(m, d, len(groups))
@@ -215,6 +213,21 @@ class SplitResidualStep:
         self._wss = tuple(h[1] for h in handles)
         self._fs = tuple(h[2] for h in handles)
         self._ss = tuple(h[3] for h in handles)
+
+    def compiled_update(self):
+        """``(kernel, wss, fs, ss, sw)`` when this split's :meth:`update` is one compiled call,
+        else None: ``kernel(ydd, a_bar, b_bar, wss, fs, ss, sw)`` (float64 arrays; the groups'
+        workspaces, window states f and s as tuples, the split's workspace; returns < 0 on a
+        shape error) is that call, so that a robot's own compiled step can make it inside its
+        kernel. Before it, each group's event is recorded as :meth:`update` records it (every
+        group's ``begin_update``, or the event written into each ``wss[g][P_EVENT]`` by the
+        caller's kernel); the model is then :attr:`a`, :attr:`b`. The kernel is
+        ``_split_kernels.split_kernel(m, d, sizes, row_orders(groups, d))`` (a caller compares
+        it by identity with its own module-global one). Valid until a group's learner is
+        swapped (``set_learner``): ask again then."""
+        if not self.compiled:
+            return None
+        return self._fused, self._wss, self._fs, self._ss, self._sw
 
     @property
     def compiled(self) -> bool:
@@ -516,6 +529,12 @@ class SplitResidualStep:
         return (f"SplitResidualStep({list(self.steps)!r}, groups={list(self.groups)!r}, "
                 f"gain_check={self.gain_check!r}, floors={self.floors!r}, "
                 f"backend={self.backend!r})")
+
+
+def row_orders(groups: Sequence[Sequence[int]], d: int) -> tuple[int, ...]:
+    """The row order of each group's step, flat (d per group): its rows, then the other rows
+    ascending (what :func:`~resadapt.learning._split_kernels.split_kernel` takes)."""
+    return tuple(i for g in groups for i in (*g, *(j for j in range(d) if j not in g)))
 
 
 def _rows(group) -> tuple:

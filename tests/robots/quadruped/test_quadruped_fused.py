@@ -23,8 +23,11 @@ def _series(controller, overrides, phase_by_phase, duration=0.6, config=None):
     robot = SPEC.build(config, controller, 3)
     robot.controller.phase_by_phase = phase_by_phase
     series = run_loop(robot, duration).series
-    if not phase_by_phase:  # the step ran on its address table, QP and legs in one call
-        assert robot.controller._table_model[2] is robot.controller.qp.in_place.direct_table()
+    if not phase_by_phase:  # the step ran on its address table, QP and legs in one call: the
+        # whole step's, or the two-call step's (an IMU label, a lagged input, a baseline)
+        ctrl = robot.controller
+        assert (ctrl._whole is not None
+                or ctrl._table_model[2] is ctrl.qp.in_place.direct_table())
     return series, robot.sensor_faults
 
 

@@ -31,11 +31,23 @@ import time
 import numpy as np
 from numba import njit
 
+from resadapt._compiled import sources_checksum
 from resadapt.control.gait import F_STANCE, PeriodicGait, gait_phase, schedule
 from resadapt.control.qp import D_SIZE, daqp_call_table
+from resadapt.learning._split_kernels import split_kernel
+from resadapt.learning._step_kernels import update_kernel
+from resadapt.learning._step_layout import (
+    EV_FRESH,
+    EV_HAVE_YDD,
+    EV_HELD,
+    EV_USABLE,
+    P_EVENT,
+    P_HAVE_HELD,
+)
 from resadapt.learning.accel import FiniteDifferenceAccel, compiled_difference
+from resadapt.learning.split import SplitResidualStep, row_orders
 from resadapt.learning.step import ResidualStep
-from resadapt.sim.mujoco_c import address, bool_matrix, f64_array, f64_matrix
+from resadapt.sim.mujoco_c import address, bool_matrix, f64_array, f64_matrix, i64_array
 
 from .actuation import actuate_at
 from .body import N_KIN, QuadrupedBody
@@ -51,7 +63,19 @@ from .estimator import (
     state_views,
 )
 from .packed import offsets
-from .stance_qp import Q_FORCES, Q_G, Q_SIZE, StanceForceQP, fill_stance_qp_at
+from .roll_split import FIVE_ROWS, ROLL
+from .stance_qp import (
+    Q_EXITFLAG,
+    Q_FINITE,
+    Q_FORCES,
+    Q_G,
+    Q_ITERATIONS,
+    Q_OUTCOME_PENDING,
+    Q_SIZE,
+    Q_SOLVE_S,
+    StanceForceQP,
+    fill_stance_qp_at,
+)
 from .swing import N_SWING_SETTINGS, swing_leg_torques, swing_settings
 
 
@@ -298,6 +322,145 @@ def solve_and_drive_at(table):
     return outcome
 
 
+# The whole step's table (``TrotController.whole_table``): the step's table (T_*), then the
+# residual's block: which compiled update it makes (W_KIND, K_*); each group's workspace ws,
+# window state f and s (address, length) and held input (one group for a ResidualStep, the
+# five rows then the roll row for the roll split); the split's workspace; the address of the
+# phase stamps (0: none).
+(W_KIND, W_WS0, W_N_WS0, W_F0, W_N_F0, W_S0, W_N_S0, W_U0, W_WS1, W_N_WS1, W_F1, W_N_F1, W_S1,
+ W_N_S1, W_U1, W_SW, W_N_SW, W_STAMPS, W_END) = range(T_SIZE, T_SIZE + 19)
+# the residual's update in the whole step: none (the nominal controller), a ResidualStep
+# learning all six rows or (``learn=linear``) the three linear ones, or the roll split
+# (:class:`~.roll_split.RollSplitResidual`, ``roll_unit`` > 0)
+K_NOMINAL, K_FULL, K_LINEAR, K_SPLIT = 0, 1, 2, 3
+# The compiled updates the whole step makes, for the shapes of the A1's residuals (checked by
+# identity when it binds: ``ResidualStep.compiled_update()``,
+# ``SplitResidualStep.compiled_update()``). Module globals rather than closure cells, so that
+# the whole step caches on disk: numba keys a closure's cache on its cells, and a kernel object
+# pickles with a per-process id, which would compile the step again in every process.
+RESIDUAL_FULL = update_kernel(6, 6, 6)
+RESIDUAL_LINEAR = update_kernel(6, 6, 3)
+ROLL_SPLIT_UPDATE = split_kernel(6, 6, (len(FIVE_ROWS), 1), row_orders((FIVE_ROWS, (ROLL,)), 6))
+_KINDS = {RESIDUAL_FULL: K_FULL, RESIDUAL_LINEAR: K_LINEAR}
+# whole_step_at's answer: the step was made (torques and motors set; else nothing was done and
+# the caller makes the two-call step); DAQP's solution was accepted (its legs, the input held;
+# else the caller sets the fallback forces, redoes the legs and holds their wrench); a leg
+# lifted off (nothing after the plan was done: the caller latches the swing starts, then
+# calls rest_step_at with this answer); the step has an acceleration estimate (for rest_step_at)
+W_DONE, W_ACCEPTED, W_LATCH, W_HAVE = 1, 2, 4, 8
+
+
+def _whole_step_kernels(fingerprint: int):
+    """The whole-step kernels, compiled with ``fingerprint`` (the checksum of the sources they
+    compile in) as a closure cell: numba's disk cache keys a closure on its cells
+    (:mod:`resadapt._compiled`), and checks only this file's time stamp otherwise."""
+
+    def holds(table):
+        """:func:`_holds_sample`: every group of the residual holds a sample (from its
+        second update on): the step then forms its update's event itself (a hold every step
+        since)."""
+        _ = fingerprint
+        kind = table[W_KIND]
+        if kind == K_NOMINAL:
+            return True
+        if f64_array(table[W_WS0], table[W_N_WS0])[P_HAVE_HELD] == 0.0:
+            return False
+        return kind != K_SPLIT or f64_array(table[W_WS1], table[W_N_WS1])[P_HAVE_HELD] != 0.0
+
+    def whole(t, table, fresh):
+        """:func:`whole_step_at`: the A1's whole control step in one call, on the whole
+        step's table (``T_*``, then ``W_*``): :func:`plan_step_at` (the exact state, gait,
+        nominal model, desired accelerations, the label's difference), then (no leg lifting
+        off) :func:`rest_step_at`. Returns its ``W_*`` answer; 0 (nothing done) while the
+        residual holds no sample yet (its first two updates: ``begin_update`` knows whether a
+        hold came before)."""
+        _ = fingerprint
+        if not _holds_sample(table):
+            return 0
+        flags = plan_step_at(t, table, fresh)
+        code = W_HAVE if flags & PLAN_ACCEL else 0
+        if flags & PLAN_LIFTED:
+            return code | W_LATCH
+        return rest_step_at(table, code, fresh)
+
+    def rest(table, code, fresh):
+        """:func:`rest_step_at`: the step after its plan. The residual's update (W_KIND's
+        kernel on the nominal model, labelled with the difference's estimate; the event formed
+        as ``begin_update`` forms it after a hold: fresh reading, usable, an estimate if
+        ``code`` has W_HAVE), the stance QP of the corrected model (T_MODEL_A, T_MODEL_B: the
+        residual's a, b) built and solved with DAQP; when DAQP's solution is accepted
+        (``InPlaceQP.record_direct``'s test), the legs and motors on it (:func:`legs_at`) and
+        the wrench G f held by every group (``ResidualStep.hold``). The solve's outcome goes
+        to the QP's buffer (``Q_OUTCOME_PENDING``: ``StanceForceQP.result`` records it when
+        read)."""
+        _ = fingerprint
+        ctrl = f64_array(table[T_CTRL], C_SIZE)
+        kind = table[W_KIND]
+        if kind != K_NOMINAL:
+            event = EV_HELD + EV_USABLE
+            if fresh:
+                event += EV_FRESH
+            if code & W_HAVE:
+                event += EV_HAVE_YDD
+            ydd = f64_array(table[T_FD_ESTIMATE], 6)
+            a_bar = ctrl[C_A_BAR:C_A_BAR + 36].reshape((6, 6))
+            b_bar = ctrl[C_B_BAR:C_B_BAR + 6]
+            ws0 = f64_array(table[W_WS0], table[W_N_WS0])
+            f0 = f64_array(table[W_F0], table[W_N_F0])
+            s0 = i64_array(table[W_S0], table[W_N_S0])
+            ws0[P_EVENT] = event
+            if kind == K_SPLIT:
+                ws1 = f64_array(table[W_WS1], table[W_N_WS1])
+                ws1[P_EVENT] = event
+                ROLL_SPLIT_UPDATE(ydd, a_bar, b_bar, (ws0, ws1),
+                                  (f0, f64_array(table[W_F1], table[W_N_F1])),
+                                  (s0, i64_array(table[W_S1], table[W_N_S1])),
+                                  f64_array(table[W_SW], table[W_N_SW]))
+            elif kind == K_FULL:
+                RESIDUAL_FULL(ydd, a_bar, b_bar, ws0, f0, s0)
+            else:
+                RESIDUAL_LINEAR(ydd, a_bar, b_bar, ws0, f0, s0)
+        times, flags = _gait_at(table)
+        state = f64_array(table[T_STATE], ST_SIZE)
+        qbuf = f64_array(table[T_QP], Q_SIZE)
+        n_rows = table[T_N_ROWS]
+        n_bounds = 12 + n_rows
+        fill_stance_qp_at(f64_matrix(table[T_MODEL_A], 6, 6), f64_array(table[T_MODEL_B], 6),
+                          state, flags[F_STANCE], ctrl[C_PDD_DES:C_PDD_DES + 6], qbuf,
+                          f64_matrix(table[T_H], 12, 12), f64_array(table[T_G], 12),
+                          f64_matrix(table[T_A], n_rows, 12), f64_array(table[T_BU], n_bounds),
+                          f64_array(table[T_BL], n_bounds))
+        exitflag, iterations, finite = daqp_call_table(table[T_DAQP:T_DAQP + D_SIZE])
+        qbuf[Q_OUTCOME_PENDING] = 1.0
+        qbuf[Q_EXITFLAG] = exitflag
+        qbuf[Q_ITERATIONS] = iterations
+        qbuf[Q_FINITE] = 1.0 if finite else 0.0
+        qbuf[Q_SOLVE_S] = np.nan
+        if not (finite and (exitflag == 1 or exitflag == 2)):
+            return code | W_DONE
+        legs_at(times, flags, state, ctrl, qbuf, f64_matrix(table[T_KIN], 4, N_KIN),
+                f64_array(table[T_ACT], table[T_N_ACT]),
+                f64_array(table[T_OUT_CTRL], table[T_N_OUT_CTRL]))
+        if kind != K_NOMINAL:
+            wrench = ctrl[C_WRENCH:C_WRENCH + 6]
+            u0 = f64_array(table[W_U0], 6)
+            for k in range(6):
+                u0[k] = wrench[k]
+            if kind == K_SPLIT:
+                u1 = f64_array(table[W_U1], 6)
+                for k in range(6):
+                    u1[k] = wrench[k]
+        return code | W_DONE | W_ACCEPTED
+
+    # (the kernels call each other by their module-global names: a local name would be a
+    # closure cell holding a function)
+    return tuple(njit(cache=True)(f) for f in (holds, whole, rest))
+
+
+_holds_sample, whole_step_at, rest_step_at = _whole_step_kernels(sources_checksum(
+    "robots/quadruped/*.py", "control/*.py", "learning/*.py", "sim/mujoco_c.py"))
+
+
 def _model_entry(array, shape) -> int:
     """The address of a model array the table can hold (C-contiguous float64 of ``shape``),
     else 0."""
@@ -359,9 +522,10 @@ class TrotController:
         self.q_des = buf[C_Q_DES:C_Q_DES + 12]
         self.start_h = buf[C_START_H:C_START_H + 12].reshape(4, 3)
         self.wrench = buf[C_WRENCH:C_WRENCH + 6]  # u = G f of this step
-        # True: run the phases as separate calls (what profiling times); False: the fused
-        # kernels (docs/quadruped.md, "Speed"), the same arithmetic in fewer calls
-        self.phase_by_phase = False
+        # the whole step's table and what it rests on (_bind_whole), decided once per state
+        # object and whenever something it rests on changes
+        self._whole = self._whole_state = self._whole_guard = None
+        self._phase_by_phase = False
         self._act = self._out_ctrl = np.zeros(0)  # the motors, once ``drive`` names them
         self.qp_failures = 0
         # the acceleration of the last labelled sample
@@ -446,6 +610,18 @@ class TrotController:
         estimated twist when the adapter learns from measured accelerations."""
         self.adapter = adapter
         self.accel = accel
+        self._whole_state = self._whole = None
+
+    @property
+    def phase_by_phase(self) -> bool:
+        """True: run the phases as separate calls (what profiling times); False (default):
+        the fused kernels (docs/quadruped.md, "Speed"), the same arithmetic in fewer calls."""
+        return self._phase_by_phase
+
+    @phase_by_phase.setter
+    def phase_by_phase(self, value: bool) -> None:
+        self._phase_by_phase = bool(value)
+        self._whole_state = self._whole = None
 
     def read_exact_state(self, qpos: np.ndarray, qvel: np.ndarray, kin: np.ndarray) -> None:
         """From now on, the fused step fills the state itself from the simulator's ``qpos``,
@@ -453,7 +629,7 @@ class TrotController:
         geometry) in its first compiled call; its caller skips the estimator's update while
         :attr:`reads_state`."""
         self._reading = (qpos, qvel, kin)
-        self._table = self._table_state = None
+        self._table = self._table_state = self._whole_state = self._whole = None
 
     @property
     def reads_state(self) -> bool:
@@ -465,7 +641,7 @@ class TrotController:
         sets the motor inputs ``out_ctrl``, in the legs' compiled call: ``act`` is the robot's
         actuation buffer (limits, command, applied torque; :mod:`.actuation`)."""
         self._act, self._out_ctrl = act, out_ctrl
-        self._table = self._table_state = None
+        self._table = self._table_state = self._whole_state = self._whole = None
 
     def reset_swing_starts(self, state: BaseState) -> None:
         self.start_h[:] = state.foot_body @ state.heading_from_body.T
@@ -518,15 +694,150 @@ class TrotController:
         ``sample_ok`` False says ``state`` comes from a held sensor reading (a fault): the
         controller acts on it but does not learn from it (see :meth:`_measure_accel`).
 
-        Two compiled calls of its own around the residual's update: (the exact state,) gait,
-        nominal model, desired accelerations (and the label's difference) in
-        :func:`plan_step_at`; the stance QP, the legs and the motors in
+        One compiled call when :meth:`whole_table` gives a table (the nominal controller, or a
+        residual whose update is one compiled call of the A1's shapes; no adapter, input lag,
+        hooked part): :func:`whole_step_at`, the exact state or the estimate, gait, nominal
+        model, desired accelerations, the label's difference, the residual's update, the
+        stance QP and DAQP, the legs and motors, the held input (a second call,
+        :func:`rest_step_at`, on the steps a leg lifts off: the swing starts are latched in
+        between; the fallback forces and their legs after a failed solve). Otherwise
+        :meth:`compute_two_calls`; ``phase_by_phase`` runs the same kernels one call per phase
+        (:meth:`_compute_by_phase`). The same numbers every way (tested step by step). Why
+        one call: each compiled call made from the loop costs its dispatch and, since the
+        plant's step evicts the caches in between, 2-3x its warm time, and each line of Python
+        between the calls runs cold as well (docs/quadruped.md, "Speed").
+        """
+        whole = self._whole
+        if state is not self._whole_state:
+            whole = self.whole_table(state)
+        elif whole is not None:
+            # what whole_table's answer rested on, unchanged (identity checks, no calls: the
+            # step's Python runs on cold caches after the plant's step)
+            (residual, rd, groups, qd, ipd, solver, solve, cls, cls_solve) = self._whole_guard
+            if (self.residual is not residual or "update" in rd or "hold" in rd
+                    or "begin_update" in rd or "build" in qd or "solve" in qd
+                    or "step_table" in qd or "record_step" in qd or "solve" in ipd
+                    or solver.solve is not solve or cls.solve is not cls_solve):
+                whole = self.whole_table(state)
+            else:
+                for gd, step, learner in groups:  # a split's groups: hooked, or swapped
+                    if ("begin_update" in gd or "hold" in gd or "update" in gd
+                            or step.learner is not learner):
+                        whole = self.whole_table(state)
+                        break
+        if whole is not None:
+            code = whole_step_at(t, whole, sample_ok)
+            if code & W_LATCH:
+                self._latch(state)
+                code = rest_step_at(whole, code, sample_ok)
+            if code & W_DONE:
+                if not code & W_ACCEPTED:
+                    self._fall_back_after_whole(state)
+                return self.tau
+        return self.compute_two_calls(t, state, sample_ok)
+
+    def _fall_back_after_whole(self, state: BaseState) -> None:
+        """The whole step's solve was not accepted: record it (found False), the fallback
+        forces, their legs and wrench, held as the residual's input."""
+        qp = self.qp
+        _ = qp.result  # records the kernel's outcome
+        qp.fallback(self.gait.in_stance)
+        self.qp_failures += 1
+        self._legs(state)
+        if self.residual is not None:
+            self.residual.hold(self.wrench)
+
+    def whole_table(self, state: BaseState) -> np.ndarray | None:
+        """The int64 table with which :func:`whole_step_at` makes the whole step for the state
+        object ``state`` (layout: the step's ``T_*``, then ``W_*``), or None when
+        :meth:`compute` makes the two-call step (:meth:`compute_two_calls`).
+
+        None for: ``phase_by_phase``; an adaptive-control baseline; a label other than the
+        difference of the twist inside :func:`plan_step_at` (the IMU's acceleration); a
+        residual whose update is not one compiled call of the A1's shapes
+        (:data:`RESIDUAL_FULL`, :data:`RESIDUAL_LINEAR`, :data:`ROLL_SPLIT_UPDATE`: another
+        learner, the numpy backend, an external gain check, label averaging), an input lag
+        (its held input is a history ``hold`` keeps), or a residual's ``update``, ``hold``,
+        ``begin_update`` replaced; the QP without DAQP's direct call, or its ``build``,
+        ``solve``, ``step_table``, ``record_step`` replaced (a tool recording the solves, a
+        test injecting failures). Decided once per state object; :meth:`compute` checks
+        every step, by identity, that nothing it rested on changed, and asks again if so."""
+        self._whole = self._whole_guard = None
+        self._whole_state = state
+        if self._phase_by_phase or self.adapter is not None:
+            return None
+        residual = self.residual
+        if residual is not None and (self._fd is None or residual.input_lag != 0.0):
+            return None
+        qp = self.qp
+        daqp_table = qp.step_table()
+        if daqp_table is None or "step_table" in qp.__dict__ or "record_step" in qp.__dict__:
+            return None
+        block = np.zeros(W_END - T_SIZE, dtype=np.int64)
+        groups, rd = (), {}  # the residual's groups (dict, step, learner); the split's dict
+        if residual is None:
+            model = (self.a_bar, self.b_bar)
+        else:
+            model = (residual.a, residual.b)
+            rd = residual.__dict__
+            if any(name in rd for name in ("update", "hold", "begin_update")):
+                return None
+            if isinstance(residual, SplitResidualStep):
+                compiled = residual.compiled_update()
+                if compiled is None or compiled[0] is not ROLL_SPLIT_UPDATE:
+                    return None
+                kernel, wss, fs, ss, sw = compiled
+                steps = residual.steps
+                groups = tuple((step.__dict__, step, step.learner) for step in steps)
+                if any(name in gd for gd, _, _ in groups
+                       for name in ("update", "hold", "begin_update")):
+                    return None
+                arrays = [(ws, f, s, step.u_held)
+                          for ws, f, s, step in zip(wss, fs, ss, steps, strict=True)]
+                kind = K_SPLIT
+            else:
+                compiled = residual.compiled_update()
+                kind = None if compiled is None else _KINDS.get(compiled[0])
+                if kind is None:
+                    return None
+                _, ws, f, s = compiled
+                arrays, sw = [(ws, f, s, residual.u_held)], None
+                groups, rd = ((rd, residual, residual.learner),), {}
+            block[W_KIND - T_SIZE] = kind
+            at = W_WS0 - T_SIZE
+            for ws, f, s, held in arrays:
+                if (ws.dtype != np.float64 or f.dtype != np.float64 or s.dtype != np.int64
+                        or held.shape != (6,)):
+                    return None
+                block[at:at + 7] = (address(ws), ws.size, address(f), f.size, address(s),
+                                    s.size, address(held))
+                at += 7
+            if sw is not None:
+                block[W_SW - T_SIZE:W_SW - T_SIZE + 2] = (address(sw), sw.size)
+        entry_a, entry_b = _model_entry(model[0], (6, 6)), _model_entry(model[1], (6,))
+        if not (entry_a and entry_b):
+            return None
+        table = self._table
+        if state is not self._table_state:
+            table = self._bind_table(state)
+        whole = np.concatenate([table, block])
+        whole[T_MODEL_A], whole[T_MODEL_B] = entry_a, entry_b
+        whole[T_DAQP:T_DAQP + D_SIZE] = daqp_table
+        self._whole_guard = (residual, rd, groups, *qp.step_guard())
+        self.a, self.b = model
+        self._whole = whole
+        return whole
+
+    def compute_two_calls(self, t: float, state: BaseState, sample_ok: bool = True) -> np.ndarray:
+        """:meth:`compute` in two compiled calls of its own around the residual's update: (the
+        exact state,) gait, nominal model, desired accelerations (and the label's difference)
+        in :func:`plan_step_at`; the stance QP, the legs and the motors in
         :func:`solve_and_drive_at`, both on the step's address table. ``phase_by_phase`` runs
         the same kernels one call per phase (:meth:`_compute_by_phase`), and so does the QP
         step when the QP's solve is hooked (a tool recording its solves, a test injecting
         failures: :meth:`~.stance_qp.StanceForceQP.step_table`).
         """
-        if self.phase_by_phase:
+        if self._phase_by_phase:
             return self._compute_by_phase(t, state, sample_ok)
         table = self._table
         if state is not self._table_state:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import time
 
+import daqp
 import numpy as np
 from numba import njit
 
@@ -148,9 +149,12 @@ def fill_stance_qp(a, b, r_world, contact, pdd_des, jac, rot, q_weight, r_weight
 
 # StanceForceQP's buffer (see :mod:`.packed`): the grasp map G (6, 12) and M = a G (6, 12) of
 # the last build, the forces (12, DAQP's solution), the cost weights Q (6), the joint-torque
-# limits (12), then R, fz_min, fz_max and whether the torque rows are on (1.0 / 0.0).
+# limits (12), then R, fz_min, fz_max and whether the torque rows are on (1.0 / 0.0); last, the
+# outcome of a solve a controller's compiled step made (Q_OUTCOME_PENDING 1.0 until ``result``
+# is read: DAQP's exit flag, iterations, whether x is finite, the solve time [s], NaN untimed).
 (Q_G, Q_M, Q_FORCES, Q_WEIGHT, Q_TORQUE_LIMIT, Q_R_WEIGHT, Q_FZ_MIN, Q_FZ_MAX, Q_LIMITS_TORQUE,
- Q_SIZE) = offsets(72, 72, 12, 6, 12, 1, 1, 1, 1)
+ Q_OUTCOME_PENDING, Q_EXITFLAG, Q_ITERATIONS, Q_FINITE, Q_SOLVE_S,
+ Q_SIZE) = offsets(72, 72, 12, 6, 12, 1, 1, 1, 1, 1, 1, 1, 1, 1)
 
 
 @njit(cache=True)
@@ -255,6 +259,7 @@ class StanceForceQP(InPlaceQPBuilder):
         honoured: then :meth:`build` and the QP's own ``solve``, one after the other.
         """
         qp = self._qp
+        self.buf[Q_OUTCOME_PENDING] = 0.0
         operands = None
         if r_world.__class__ is not np.ndarray and "build" not in self.__dict__:
             operands = qp.direct_operands()
@@ -289,10 +294,36 @@ class StanceForceQP(InPlaceQPBuilder):
         """``result`` of a solve made through :meth:`step_table` (what
         :func:`~resadapt.control.qp.daqp_call_table` returned), as :meth:`solve` fills it; on
         failure ``forces`` holds the fallback."""
+        self.buf[Q_OUTCOME_PENDING] = 0.0
         result = self._qp.record_direct(exitflag, iterations, finite, solve_time_s)
         if not result.found:
             self.fallback(contact)
         return result
+
+    def step_guard(self) -> tuple:
+        """What a :meth:`step_table` answer rests on besides this object's arrays, for a
+        caller that keeps DAQP's table and checks every step that nothing changed:
+        ``(own_dict, in_place_dict, solver_module, solver_solve, in_place_class, class_solve)``.
+        The table stays good while none of ``build``, ``solve``, ``step_table``,
+        ``record_step`` is in ``own_dict``, ``solve`` is not in ``in_place_dict``, and
+        ``solver_module.solve`` / ``in_place_class.solve`` are still the objects given (then
+        DAQP's direct call is the one :meth:`InPlaceQP.solve` makes; call only after
+        :meth:`step_table` gave a table)."""
+        qp = self._qp
+        return self.__dict__, qp.__dict__, daqp, daqp.solve, type(qp), type(qp).solve
+
+    @property
+    def result(self) -> QPResult:
+        """The last solve's result. A solve made inside a controller's compiled step (which
+        writes its outcome into the ``Q_OUTCOME_PENDING`` block of ``buf``, and the fallback
+        forces itself when it fails) is recorded here, when first read: the step then spends no
+        Python on a result nobody reads."""
+        buf = self.buf
+        if buf[Q_OUTCOME_PENDING] != 0.0:
+            buf[Q_OUTCOME_PENDING] = 0.0
+            self._qp.record_direct(int(buf[Q_EXITFLAG]), int(buf[Q_ITERATIONS]),
+                                   buf[Q_FINITE] != 0.0, float(buf[Q_SOLVE_S]))
+        return self._qp.result
 
     def fallback(self, contact) -> None:
         """Safe command: the nominal weight shared equally, vertically, by the stance feet."""
