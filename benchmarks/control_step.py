@@ -4,7 +4,8 @@
                                       [--scenario NAME] [--set KEY=VALUE ...]
 
 Headline figures (median, p99 [us], realtime factor) come from unprofiled runs; the breakdown
-from one more run with the robot's phase timers on (``profile=true``). The scenario defaults
+from one more run with ``profile=true`` (the step's own clock stamps, or its phase timers:
+``breakdown_source``, see ``resadapt.experiments.bench.control_step``). The scenario defaults
 to the robot's bench scenario, or its default scenario if it has none (the arm). For example
 the A1 with the Kalman estimator, noisy sensors and the linear-only residual::
 

@@ -142,3 +142,26 @@ def clock_cost_ns(calls: int = 20_000, repeats: int = 5) -> float:
     first stamp after the plant's step may take longer)."""
     _clock_loop_ns(2)  # compile or load
     return min(_clock_loop_ns(calls) for _ in range(repeats)) / calls
+
+
+@intrinsic
+def _store_i64(typingctx, address, index, value):
+    """``((int64 *) address)[index] = value``."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        base = builder.inttoptr(args[0], i64.as_pointer())
+        builder.store(args[2], builder.gep(base, [args[1]]))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def stamp(stamps, index):
+    """Write :func:`clock_ns` into entry ``index`` of the int64 array at address ``stamps``
+    (a :class:`~resadapt.sim.profile.StampProfiler`'s ``address``, kept in a kernel's table);
+    with ``stamps`` 0 (not profiling), nothing: no clock call, one branch."""
+    if stamps != 0:
+        _store_i64(stamps, index, clock_ns())

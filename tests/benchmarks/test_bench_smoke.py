@@ -22,6 +22,7 @@ REQUIRED = [
     "quadruped.realtime_factor",
     "biped.breakdown_us.nominal_model", "biped.breakdown_us.learner",
     "biped.breakdown_us.qp_build", "biped.breakdown_us.qp_solve", "biped.breakdown_us.control",
+    "biped.breakdown_us.take_input", "biped.stamp_cost_ns", "biped.breakdown_steps",
     "quadruped.breakdown_us.estimation", "quadruped.breakdown_us.nominal_model",
     "quadruped.breakdown_us.learner", "quadruped.breakdown_us.qp_build",
     "quadruped.breakdown_us.qp_solve", "quadruped.breakdown_us.control",
@@ -71,6 +72,9 @@ def test_qp_solvers_side_by_side_on_recorded_problems(report, robot):
 
 def test_targets_and_machine_are_reported(report):
     assert report["quick"] is True and report["machine"]["cpus"] >= 1
+    # the biped's step stamps its own phases; the A1's breakdown says which path it timed
+    assert report["biped"]["breakdown_source"] == "stamps"
+    assert report["quadruped"]["breakdown_source"] in ("stamps", "phases")
     for name, target in report["targets"].items():
         assert target["met"] in (True, False), name
         assert _positive(target["value"]), name

@@ -30,6 +30,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable
 
+import numba
 import numpy as np
 
 OTHER = "other"
@@ -95,21 +96,23 @@ class StepProfiler:
         clock = self._clock
 
         def step(*args, **kwargs):
-            self._acc[:] = 0.0
-            self._inner = 0.0
+            self._begin_step()
             t0 = clock()
             out = timed(*args, **kwargs)
-            total = clock() - t0
-            if len(self._steps) < self.capacity:
-                self._close_step(total)
+            self._close_step(clock() - t0)
             return out
 
         step.__wrapped__ = fn  # type: ignore[attr-defined]
         setattr(robot, method, step)
 
+    def _begin_step(self) -> None:
+        self._acc[:] = 0.0
+        self._inner = 0.0
+
     def _close_step(self, total: float) -> None:
-        """Keep this step's phases and its whole time ``total`` [s]."""
-        self._steps.append(np.append(self._acc, total))
+        """Keep this step's phases and its whole time ``total`` [s] (up to ``capacity``)."""
+        if len(self._steps) < self.capacity:
+            self._steps.append(np.append(self._acc, total))
 
     @property
     def n_steps(self) -> int:
@@ -168,12 +171,23 @@ class StampProfiler(StepProfiler):
       first phase begins and into ``stamps[i + 1]`` where phase ``i`` ends (and phase ``i + 1``
       begins), in the order of ``phases``; phase ``i`` is ``stamps[i + 1] - stamps[i]``. A
       phase the step skips this time (no learning on the nominal controller) is stamped anyway,
-      with an empty interval: all ``len(phases) + 1`` stamps or none, in nondecreasing order.
+      with an empty interval (the previous stamp copied: exactly 0): all ``len(phases) + 1``
+      stamps or none, in nondecreasing order (else :meth:`collect` raises).
     * **Table entry.** The step takes ``address`` (the stamps' address, an int64) through its
-      address table, in an entry the robot's table layout names (the biped's ``S_STAMPS``).
-      Address 0 means not profiling: the kernel then makes no clock call (one branch on the
-      entry at each boundary), so an unprofiled robot's table holds 0 there and runs the
-      same machine code, untimed.
+      address table, in an entry the robot's table layout names (the biped's
+      ``controller.R_STAMPS``). Address 0 means not profiling: the kernel then makes no clock
+      call, so an unprofiled robot's table holds 0 there and runs the same machine code,
+      untimed. In the kernel, ``stamp(address, i)`` (:func:`resadapt._compiled.stamp`: one
+      branch on the address, then the clock into entry ``i``) at each boundary::
+
+          stamps = table[FIRST + R_STAMPS]
+          stamp(stamps, 0)
+          ...phase 0...
+          stamp(stamps, 1)
+          ...
+
+      A ``cache=True`` kernel that compiles these in keys its cache on ``_compiled.py`` too
+      (:func:`resadapt._compiled.sources_checksum`).
     * **Declaring it.** ``profile_robot(robot, python_phases, stamped=phases)`` (or
       ``StampProfiler(phases)`` and :meth:`attach`) builds the profiler; the robot then puts
       ``profiler.address`` into its step's table. Python-side phases (a sensor guard, an
@@ -206,7 +220,8 @@ class StampProfiler(StepProfiler):
                 TOTAL in self.stamp_phases):
             raise ValueError(f"{OTHER!r}, {PROFILER!r} and {TOTAL!r} are the profiler's own")
         self.stamps = np.zeros(len(self.stamp_phases) + 1, dtype=np.int64)
-        self._stamped_idx = np.array([self._phase(name) for name in self.stamp_phases])
+        self._stamped_idx = np.array([self._phase(name) for name in self.stamp_phases],
+                                     dtype=np.int64)
         self._within = self._phase(within)
         self._own = self._phase(PROFILER)
         if stamp_cost_ns is None:
@@ -214,8 +229,9 @@ class StampProfiler(StepProfiler):
 
             stamp_cost_ns = clock_cost_ns()
         self.stamp_cost_ns = float(stamp_cost_ns)
-        self._flags: list[bool] = []
-        self._collected = False
+        self._collected = False  # collect() found stamps during this step
+        self._rows = np.zeros((self.capacity, 2))  # widened as phases are added
+        self._n = 0
 
     @property
     def address(self) -> int:
@@ -225,39 +241,107 @@ class StampProfiler(StepProfiler):
     def collect(self) -> bool:
         """Fold the stamps the compiled step wrote into this step's phases and clear them;
         False if it wrote none since the last collection."""
-        st = self.stamps
-        if st[0] == 0:
-            return False
-        if (st == 0).any() or (np.diff(st) < 0).any():
-            raise RuntimeError(f"the compiled step left incomplete or unordered stamps {st}: "
-                               "it must write all of them, in order, or none")
-        cost = self.stamp_cost_ns * 1e-9
-        raw = np.diff(st) * 1e-9
-        net = np.maximum(raw - cost, 0.0)
-        acc = self._acc
-        acc[self._stamped_idx] += net
-        acc[self._within] -= (st[-1] - st[0]) * 1e-9 + cost
-        acc[self._own] += float(np.sum(raw - net)) + cost
-        st[:] = 0
-        self._collected = True
-        return True
+        found = _fold_stamps(self.stamps, self._acc, self._stamped_idx, self._within,
+                             self._own, self.stamp_cost_ns * 1e-9)
+        self._check(found)
+        self._collected |= found > 0
+        return found > 0
+
+    def _check(self, found: int) -> None:
+        if found < 0:
+            raise RuntimeError(f"the compiled step left incomplete or unordered stamps "
+                               f"{self.stamps}: it must write all of them, in order, or none")
+
+    # One compiled call closes a step (folds the stamps, keeps the row, clears the phases):
+    # numpy's per-step bookkeeping, on the caches the plant's step left cold, would cost the
+    # loop's step ~10 us more (measured on the biped), which the step median then shows.
+    def _begin_step(self) -> None:
+        self._inner = 0.0  # the phases were cleared when the last step closed
 
     def _close_step(self, total: float) -> None:
-        self.collect()
-        self._flags.append(self._collected)
+        width = self._acc.shape[0] + 2  # the phases, the total, whether stamped
+        if self._rows.shape[1] != width:  # phases were added (before the first step, mostly)
+            rows = np.zeros((self.capacity, width))
+            old, n = self._rows.shape[1] - 2, self._n
+            rows[:n, :old] = self._rows[:n, :old]  # a new phase reads 0 in earlier steps
+            rows[:n, -2:] = self._rows[:n, -2:]
+            self._rows = rows
+        found = _close_stamped(self.stamps, self._acc, self._stamped_idx, self._within,
+                               self._own, self.stamp_cost_ns * 1e-9, self._rows, self._n,
+                               total, self._collected)
         self._collected = False
-        super()._close_step(total)
+        self._check(found)
+        if self._n < self.capacity:
+            self._n += 1
+
+    @property
+    def n_steps(self) -> int:
+        return self._n
 
     @property
     def n_stamped(self) -> int:
         """The profiled steps whose compiled call wrote stamps."""
-        return sum(self._flags)
+        return int(np.count_nonzero(self._rows[:self._n, -1]))
 
     def samples_us(self) -> dict[str, np.ndarray]:
         """Per-step times [us] of the stamped steps (see the class doc): every phase and the
         whole ``control`` call."""
-        rows = super().samples_us()
-        flags = np.array(self._flags, dtype=bool)
-        if not rows or not flags.any():
+        rows = self._rows[:self._n]
+        rows = rows[rows[:, -1] != 0.0]
+        if not rows.shape[0]:
             return {}
-        return {name: values[flags] for name, values in rows.items()}
+        names = [*self.phases, TOTAL]
+        return {name: rows[:, i] * 1e6 for i, name in enumerate(names)}
+
+
+@numba.njit(cache=True)
+def _close_stamped(stamps, acc, phases, within, own, cost_s, rows, n, total, collected):
+    """:meth:`StampProfiler._close_step`: the stamps folded (:func:`_fold_stamps`), then, while
+    ``n`` is below the rows' capacity, this step's phases, ``total`` and whether it was stamped
+    into ``rows[n]``, and the phases cleared. Returns what :func:`_fold_stamps` returned."""
+    found = _fold_stamps(stamps, acc, phases, within, own, cost_s)
+    if found < 0:
+        return found
+    k = acc.shape[0]
+    if n < rows.shape[0]:
+        for i in range(k):
+            rows[n, i] = acc[i]
+        rows[n, k] = total
+        rows[n, k + 1] = 1.0 if (found > 0 or collected) else 0.0
+    for i in range(k):
+        acc[i] = 0.0
+    return found
+
+
+@numba.njit(cache=True)
+def _fold_stamps(stamps, acc, phases, within, own, cost_s):
+    """:meth:`StampProfiler.collect` on its arrays: 1 when folded (stamps cleared), 0 when
+    there were none, -1 when some are missing or out of order (left as they are)."""
+    n = stamps.shape[0]
+    if stamps[0] == 0:
+        return 0
+    for i in range(1, n):
+        if stamps[i] == 0 or stamps[i] < stamps[i - 1]:
+            return -1
+    charged = cost_s
+    for i in range(n - 1):
+        raw = (stamps[i + 1] - stamps[i]) * 1e-9
+        net = max(raw - cost_s, 0.0)
+        acc[phases[i]] += net
+        charged += raw - net
+    acc[within] -= (stamps[n - 1] - stamps[0]) * 1e-9 + cost_s
+    acc[own] += charged
+    for i in range(n):
+        stamps[i] = 0
+    return 1
+
+
+def breakdown_source(profiler: StepProfiler | None) -> str | None:
+    """How ``profiler``'s breakdown was measured: ``"stamps"`` (a compiled step's own clock
+    stamps, :class:`StampProfiler`, for at least one step), ``"phases"`` (Python timers around
+    the parts' calls), None without a profiler."""
+    if profiler is None:
+        return None
+    if isinstance(profiler, StampProfiler) and profiler.n_stamped > 0:
+        return "stamps"
+    return "phases"

@@ -3,11 +3,22 @@
 Headline figures (median and p99 of the step [us], realtime factor) are medians over
 ``repeats`` unprofiled runs of the robot's residual controller on its bench scenario
 (``RobotSpec.bench_scenario``), after a warm-up run that loads the compiled kernels. The
-breakdown comes from one more run built with ``profile=true`` (the robot's own phase timers,
-``timing_breakdown_us``), which adds ~0.2 us per timed call and so is kept out of the
-headline figures. ``learner_kernel`` is the kernel cost of the sliding windows the robot's
-residual holds (:func:`~resadapt.experiments.bench.learner.windows_update_us`), timed right
-after: what its learner phase is compared with.
+breakdown comes from one more run built with ``profile=true`` (``timing_breakdown_us``),
+kept out of the headline figures; ``breakdown_source`` says how it was measured:
+
+- ``"stamps"``: the robot's step is one compiled call that writes the clock at its own phase
+  boundaries (:class:`~resadapt.sim.profile.StampProfiler`; the biped): the breakdown of the
+  step that runs unprofiled, the same machine code, ~30 ns per stamp (``stamp_cost_ns``,
+  charged to the phase ``profiler``), plus one Python timer around the whole call;
+- ``"phases"``: the robot runs its step one Python call per phase, each wrapped by a timer
+  (:class:`~resadapt.sim.profile.StepProfiler`, ~0.2 us per timed call): the parts' path,
+  which a fused step does not take unprofiled (the A1 until its step is stamped).
+
+``breakdown_steps`` is how many steps the breakdown's medians cover (a stamped breakdown
+leaves out the steps the compiled call did not make: the first, which holds no sample yet).
+``learner_kernel`` is the kernel cost of the sliding windows the robot's residual holds
+(:func:`~resadapt.experiments.bench.learner.windows_update_us`), timed right after: what its
+learner phase is compared with.
 """
 
 from __future__ import annotations
@@ -15,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from resadapt.experiments.bench.learner import residual_windows, windows_update_us
+from resadapt.sim.profile import breakdown_source
 
 
 def benched_robots() -> list[tuple[str, str]]:
@@ -70,7 +82,10 @@ def bench_robot(robot: str, duration_s: float, repeats: int = 3,
     p99s = [s["timing"]["control_step_us_p99"] for s in runs]
     rtfs = [s["timing"]["realtime_factor"] for s in runs]
     rtf = float(np.median(rtfs))
-    profiled = execute(request(duration_s, profile="true")).summary["timing"]
+    profiled_run = execute(request(duration_s, profile="true"))
+    profiled = profiled_run.summary["timing"]
+    profiler = profiled_run.robot.profiler
+    source = breakdown_source(profiler)
     windows = [] if residual[0] is None else residual_windows(residual[0])
     return {
         "scenario": scenario,
@@ -85,6 +100,10 @@ def bench_robot(robot: str, duration_s: float, repeats: int = 3,
         # what the first run in a fresh process pays once to load the compiled kernels
         "cold_start_extra_ms": round(max(0.0, cold.wall_s - cold.survived_s / rtf) * 1e3, 1),
         "breakdown_us": profiled.get("breakdown_us"),
+        "breakdown_source": source,
+        "breakdown_steps": None if profiler is None else (
+            profiler.n_stamped if source == "stamps" else profiler.n_steps),
+        "stamp_cost_ns": (round(profiler.stamp_cost_ns, 1) if source == "stamps" else None),
         "profiled_control_step_us_median": profiled["control_step_us_median"],
         # the kernel work of this robot's learner phase, timed alone right after it: the
         # learner_ratio target's denominator (targets.py says why)

@@ -40,6 +40,7 @@ import daqp
 import numba
 import numpy as np
 
+from resadapt._compiled import stamp
 from resadapt.control.clf import RESCLF
 from resadapt.control.qp import (
     D_SIZE,
@@ -174,18 +175,24 @@ def accepted(exitflag, finite):
 
 
 @numba.njit(cache=True)
-def step_kernel(a, b, ws, table, daqp_table, stance):
+def step_kernel(a, b, ws, table, daqp_table, stance, stamps, at):
     """One control step's QP in one compiled call: :func:`build_ws_kernel` on the arrays at
     the addresses of ``table`` (``S_*``), DAQP on it (:func:`~resadapt.control.qp.
     daqp_call_table`), and, when it found a solution, :func:`take_input` of it into the
-    controller's u, u_prev and torques. Returns (exit flag, iterations, x finite, slack)."""
+    controller's u, u_prev and torques. Returns (exit flag, iterations, x finite, slack).
+
+    ``stamps``: a profiler's stamp array (its address; 0 = not profiling), into which the
+    build's end goes at entry ``at`` and DAQP's at ``at + 1``
+    (:class:`~resadapt.sim.profile.StampProfiler`)."""
     m = a.shape[0]
     n = m + 1
     H = f64_array(table[S_H], n * n).reshape((n, n))
     A = f64_array(table[S_A], n).reshape((1, n))
     build_ws_kernel(f64_array(table[S_ETA], 2 * m), a, b, ws, H, f64_array(table[S_G], n), A,
                     f64_array(table[S_UPPER], 1))
+    stamp(stamps, at)
     exitflag, iterations, finite = daqp_call_table(daqp_table)
+    stamp(stamps, at + 1)
     slack = math.nan
     if accepted(exitflag, finite):
         slack = take_input(f64_array(daqp_table[D_X], n), stance, f64_array(table[S_U], m),
@@ -201,13 +208,13 @@ T_SIZE = T_DAQP + D_SIZE
 
 
 @numba.njit(cache=True)
-def step_table_kernel(a, b, table, first, stance):
+def step_table_kernel(a, b, table, first, stance, stamps, at):
     """:func:`step_kernel` with the workspace and both address tables read from one table
     (``ClfQp.step_table``, from ``first`` on): one array argument instead of three, so that
     another compiled call (the controller's whole step) can make the QP's part."""
     ws = f64_array(table[first + T_WS], table[first + T_WS_N])
     return step_kernel(a, b, ws, table[first + T_STEP:first + T_DAQP],
-                       table[first + T_DAQP:first + T_SIZE], stance)
+                       table[first + T_DAQP:first + T_SIZE], stance, stamps, at)
 
 
 def _ws_scalar(index: int, doc: str) -> property:
@@ -306,7 +313,7 @@ class ClfQp(InPlaceQPBuilder):
         if table is None:
             return self._solve_then_take(eta, a, b, stance, u, torque)
         t0 = _clock()
-        exitflag, iterations, finite, slack = step_table_kernel(a, b, table, 0, stance)
+        exitflag, iterations, finite, slack = step_table_kernel(a, b, table, 0, stance, 0, 0)
         return self.record_step(exitflag, iterations, finite, slack, _clock() - t0)
 
     def step_table(self, eta: np.ndarray, u: np.ndarray, torque: np.ndarray) -> np.ndarray | None:

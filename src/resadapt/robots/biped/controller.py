@@ -47,7 +47,7 @@ import time
 import numba
 import numpy as np
 
-from resadapt._compiled import sources_checksum
+from resadapt._compiled import sources_checksum, stamp
 from resadapt.control.clf import RESCLF
 from resadapt.learning import make_learner
 from resadapt.learning._step_kernels import update_kernel
@@ -119,26 +119,43 @@ M_Q, M_QD, M_OUTPUTS, M_ALPHA, M_COLS, M_NOMINAL = range(6)
 
 
 @numba.njit(cache=True)
-def model_table_kernel(stance, fresh, table, first):
+def model_table_kernel(stance, fresh, table, first, stamps):
     """:func:`model_kernel` on arrays read through their addresses in ``table`` (from
     ``first`` on, ``M_*``; the nominal model's MuJoCo table before it): one argument array
-    instead of six."""
+    instead of six. ``stamps`` (a profiler's stamp array, 0 = none): the outputs' end goes
+    into its entry 1 (:data:`STAMPED_PHASES`)."""
     nq = C.NQ
     q = f64_array(table[first + M_Q], nq)
     qd = f64_array(table[first + M_QD], nq)
     cols = table[first + M_COLS]
     alpha = f64_array(table[first + M_ALPHA], 4 * cols).reshape((4, cols))
-    return model_kernel(q, qd, stance, fresh, alpha, f64_array(table[first + M_OUTPUTS], V_SIZE),
-                        f64_array(table[first + M_NOMINAL], W_SIZE), table)
+    outputs_ws = f64_array(table[first + M_OUTPUTS], V_SIZE)
+    # model_kernel's two calls, a stamp between them
+    s, ready = outputs_ws_kernel(q, qd, stance, fresh, alpha, outputs_ws)
+    stamp(stamps, 1)
+    nominal_kernel(q, qd, stance, outputs_ws[V_JAC_Y:V_JY_DQD].reshape((4, nq)),
+                   outputs_ws[V_JY_DQD:V_ACCEL], f64_array(table[first + M_NOMINAL], W_SIZE),
+                   table)
+    return s, ready
 
 
 # The whole step's table, after the model's block (M_*): the residual step's arrays (its
 # workspace, the learner's flat state f and s, each address and length; the corrected a and b;
-# the outputs' ydd; the held input), whether the step forms its event itself (R_OWN), then the
-# QP's (clf_qp.T_*). The nominal controller leaves R_* at 0.
+# the outputs' ydd; the held input), whether the step forms its event itself (R_OWN), the
+# profiler's stamp array (R_STAMPS: its address, 0 when not profiling), then the QP's
+# (clf_qp.T_*). The nominal controller leaves R_* at 0 but R_STAMPS.
 M_SIZE = 6
-R_WS, R_WS_N, R_F, R_F_N, R_S, R_S_N, R_A, R_B, R_YDD, R_U_HELD, R_OWN = range(M_SIZE, M_SIZE + 11)
-R_END = M_SIZE + 11
+(R_WS, R_WS_N, R_F, R_F_N, R_S, R_S_N, R_A, R_B, R_YDD, R_U_HELD, R_OWN,
+ R_STAMPS) = range(M_SIZE, M_SIZE + 12)
+R_END = M_SIZE + 12
+
+# The phases the whole-step kernels stamp (resadapt.sim.profile.StampProfiler), in order:
+# stamp 0 as the kernel starts, stamp i + 1 where phase i ends. outputs: y, dy, J_y, Jdot_y
+# qd, s and the finite-difference ydd; nominal_model: a_bar, b_bar; learner: the residual
+# step's event and update (label, learn, corrected and gain-checked a, b; an empty interval
+# for the nominal controller); qp_build: the CLF-QP into its arrays; qp_solve: DAQP's call
+# alone; take_input: the solution into u, u_prev, the motor torques and the held input.
+STAMPED_PHASES = ("outputs", "nominal_model", "learner", "qp_build", "qp_solve", "take_input")
 
 # The residual step's compiled update for RABBIT's shape (4 inputs, 4 outputs, every row
 # learned), the kernel ``ResidualStep.compiled_update()`` gives the biped's step (checked by
@@ -160,10 +177,18 @@ def _whole_step_kernels(fingerprint: int):
         u, u_prev and the motor torques). Returns (s, ydd ready, exit flag, iterations, x finite,
         slack)."""
         _ = fingerprint  # in the cache key (see _whole_step_kernels)
-        s, ready = model_table_kernel(stance, fresh, table, first)
+        stamps = table[first + R_STAMPS]
+        stamp(stamps, 0)
+        s, ready = model_table_kernel(stance, fresh, table, first, stamps)
+        stamp(stamps, 2)
+        if stamps != 0:  # no learner: an empty interval
+            st = i64_array(stamps, 4)
+            st[3] = st[2]
         nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
         exitflag, iterations, finite, slack = step_table_kernel(
-            nominal[W_A:W_B].reshape((4, 4)), nominal[W_B:W_WORK], table, first + R_END, stance)
+            nominal[W_A:W_B].reshape((4, 4)), nominal[W_B:W_WORK], table, first + R_END, stance,
+            stamps, 4)
+        stamp(stamps, 6)
         return s, ready, exitflag, iterations, finite, slack
 
     def residual_step_kernel(stance, fresh, usable, table, first):
@@ -182,7 +207,10 @@ def _whole_step_kernels(fingerprint: int):
         one, or the first after a touchdown) that flag is taken out of the event. Returns what
         :func:`nominal_step_kernel` returns."""
         _ = fingerprint
-        s, ready = model_table_kernel(stance, fresh, table, first)
+        stamps = table[first + R_STAMPS]
+        stamp(stamps, 0)
+        s, ready = model_table_kernel(stance, fresh, table, first, stamps)
+        stamp(stamps, 2)
         nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
         ws = f64_array(table[first + R_WS], table[first + R_WS_N])
         own = table[first + R_OWN] != 0
@@ -203,15 +231,17 @@ def _whole_step_kernels(fingerprint: int):
                         nominal[W_B:W_WORK], ws,
                         f64_array(table[first + R_F], table[first + R_F_N]),
                         i64_array(table[first + R_S], table[first + R_S_N]))
+        stamp(stamps, 3)
         o = first + R_END
         exitflag, iterations, finite, slack = step_table_kernel(
             f64_array(table[first + R_A], 16).reshape((4, 4)), f64_array(table[first + R_B], 4),
-            table, o, stance)
+            table, o, stance, stamps, 4)
         if own and accepted(exitflag, finite):
             u = f64_array(table[o + T_STEP + S_U], 4)
             u_held = f64_array(table[first + R_U_HELD], 4)
             for k in range(4):
                 u_held[k] = u[k]
+        stamp(stamps, 6)
         return s, ready, exitflag, iterations, finite, slack
 
     return (numba.njit(cache=True)(nominal_step_kernel),
@@ -219,7 +249,7 @@ def _whole_step_kernels(fingerprint: int):
 
 
 nominal_step_kernel, residual_step_kernel = _whole_step_kernels(sources_checksum(
-    "robots/biped/*.py", "learning/_*.py", "control/*.py", "sim/mujoco_c.py"))
+    "robots/biped/*.py", "learning/_*.py", "control/*.py", "sim/mujoco_c.py", "_compiled.py"))
 
 
 _clock = time.perf_counter
@@ -458,7 +488,9 @@ class BipedController:
         self._whole = self._whole_learner = self._whole_qp = None
         self._whole_guard = self._whole_record = self._whole_ws = None
         self._whole_own = False
-        self.by_phase = False  # True: always the parts one by one (a profiled run sets it)
+        # True: always the parts one by one (a run with profile=phases sets it)
+        self.by_phase = False
+        self._stamps: np.ndarray | None = None  # the profiler's stamp array (profile=true)
 
     def torques_into(self, motors: np.ndarray) -> None:
         """From now on write the motor torques straight into ``motors`` (4, float64; e.g. the
@@ -468,6 +500,18 @@ class BipedController:
         motors[:] = self.torque
         self.torque = motors
         self._whole = None  # the whole step's table has the old array's address
+
+    def stamp_into(self, stamps: np.ndarray | None) -> None:
+        """From now on the whole-step call writes the clock at its phase boundaries into
+        ``stamps`` (int64, ``len(STAMPED_PHASES) + 1``: a
+        :class:`~resadapt.sim.profile.StampProfiler`'s ``stamps``, kept referenced); None:
+        no more stamps. The phase-by-phase path (:meth:`update_by_phase`) writes none."""
+        if stamps is not None and (stamps.dtype != np.int64 or not stamps.flags.c_contiguous
+                                   or stamps.shape != (len(STAMPED_PHASES) + 1,)):
+            raise ValueError(f"stamps must be a contiguous int64 array of "
+                             f"{len(STAMPED_PHASES) + 1}")
+        self._stamps = stamps
+        self._whole = None  # the table holds the stamps' address
 
     # -- counters --------------------------------------------------------------------------
     @property
@@ -511,7 +555,7 @@ class BipedController:
             return nominal.terms(q, qd, self.stance, out.jac_y, out.jy_dqd)
         if q is self._bound_q and qd is self._bound_qd and out.alpha is self._bound_alpha:
             out.s, out.ydd_ready = model_table_kernel(self.stance, fresh, self._model_table,
-                                                      self._model_first)
+                                                      self._model_first, 0)
             return nominal.a, nominal.b
         if q is self._last_q and qd is self._last_qd:  # the same arrays again: keep them
             self._bind_model(q, qd)
@@ -681,16 +725,10 @@ class BipedController:
         (a profiler's timers, a recorder, a test's spy are honoured). :meth:`update` checks
         every step that nothing of this changed; the table is rebuilt when the residual step's
         learner (a restored window) or the QP's table changed."""
-        # the cheap tests first: a profiled run meets its timers here every step
-        d = self.__dict__
+        # the cheap tests first: a run profiled by phase meets its timers here every step
+        if not self._parts_fuse():
+            return None
         residual = self.residual
-        if ("model_terms" in d or "learn_and_correct" in d or self.nominal.table is None
-                or self.adaptive is not None or self.observer is not None
-                or self.span is not None):
-            return None
-        if residual is not None and any(
-                name in residual.__dict__ for name in ("update", "begin_update", "hold")):
-            return None
         qp_table = self.qp.step_table(self.outputs.eta, self.u, self.torque)
         if qp_table is None:
             return None
@@ -700,6 +738,34 @@ class BipedController:
                 or (residual is not None and residual.learner is not self._whole_learner)):
             table = self._bind_step(q, qd, qp_table)
         return table
+
+    def _parts_fuse(self) -> bool:
+        """No part of the step that only :meth:`update_by_phase` makes: the nominal model's
+        bindings, the l1 model, the observer, the span acceleration, a replaced
+        ``model_terms``, ``learn_and_correct`` or residual ``update``/``begin_update``/``hold``."""
+        d = self.__dict__
+        if ("model_terms" in d or "learn_and_correct" in d or self.nominal.table is None
+                or self.adaptive is not None or self.observer is not None
+                or self.span is not None):
+            return False
+        residual = self.residual
+        return residual is None or not any(
+            name in residual.__dict__ for name in ("update", "begin_update", "hold"))
+
+    def fuses(self) -> bool:
+        """Whether :meth:`update` makes its steps in one compiled call (given the same
+        reading arrays every step, as a robot passes): not ``by_phase``, no part only the
+        phase-by-phase path makes (:meth:`step_table`), the residual step's compiled update
+        (:data:`RESIDUAL_UPDATE`) and the QP's one-call step. A profiled run asks it to choose
+        between the stamped whole step and the timed parts."""
+        if self.by_phase or not self._parts_fuse():
+            return False
+        residual = self.residual
+        if residual is not None:
+            compiled = residual.compiled_update()
+            if compiled is None or compiled[0] is not RESIDUAL_UPDATE:
+                return False
+        return self.qp.step_table(self.outputs.eta, self.u, self.torque) is not None
 
     def _bind_step(self, q: np.ndarray, qd: np.ndarray,
                    qp_table: np.ndarray) -> np.ndarray | None:
@@ -727,10 +793,12 @@ class BipedController:
                 return None
             # with an input lag, hold() keeps a history: then begin_update and hold themselves
             own = residual.input_lag == 0.0
-            block[:] = (ws.ctypes.data, ws.shape[0], f.ctypes.data, f.shape[0], s.ctypes.data,
-                        s.shape[0], a.ctypes.data, b.ctypes.data, ydd.ctypes.data,
-                        held.ctypes.data, own)
+            block[:R_STAMPS - M_SIZE] = (ws.ctypes.data, ws.shape[0], f.ctypes.data, f.shape[0],
+                                         s.ctypes.data, s.shape[0], a.ctypes.data, b.ctypes.data,
+                                         ydd.ctypes.data, held.ctypes.data, own)
             learner = residual.learner
+        if self._stamps is not None:
+            block[R_STAMPS - M_SIZE] = self._stamps.ctypes.data
         self._whole_learner, self._whole_qp = learner, qp_table
         self._whole_guard = (self.__dict__, {} if residual is None else residual.__dict__,
                              *self.qp.step_guard())

@@ -121,7 +121,7 @@ class BipedRobot(SampleAccounting):
             self.controller.torques_into(self._ctrl)
         self.reset_state(self.gait.q0, self.gait.qd0)
         self.profiler = None
-        if config.profile:
+        if config.profile != "false":
             self.enable_profiling()
 
     # -- counters (the Robot protocol; the residual's and the sensors': SampleAccounting) ----------
@@ -154,19 +154,42 @@ class BipedRobot(SampleAccounting):
                 getattr(snap, name)[:] = getattr(d, name)
 
     # -- profiling -----------------------------------------------------------------------------
-    def enable_profiling(self) -> None:
-        """Time the phases of every later control step (see :mod:`resadapt.sim.profile`)."""
+    def enable_profiling(self, by_phase: bool | None = None) -> None:
+        """Time the phases of every later control step (see :mod:`resadapt.sim.profile`).
+
+        A fused step (:meth:`BipedController.fuses`) keeps its one compiled call, which stamps
+        its own phases (``controller.STAMPED_PHASES``, a
+        :class:`~resadapt.sim.profile.StampProfiler`): the breakdown of the step that runs.
+        ``by_phase`` (default: ``profile=phases``), or a step that is not one call (sensor
+        noise's parts, the l1 model, a learner without a compiled update, a replaced part),
+        takes the parts one call each, each wrapped by a timer (a
+        :class:`~resadapt.sim.profile.StepProfiler`). Once per robot."""
+        from resadapt.robots.biped.controller import STAMPED_PHASES
         from resadapt.sim.profile import profile_robot
 
+        if self.profiler is not None:
+            return
         c = self.controller
+        if by_phase is None:
+            by_phase = self.config.profile == "phases"
+        reading = [  # Python on either path, when configured
+            (self.latency, "read", "estimation"),
+            (self.noise, "read", "estimation"),
+            (self.sensors, "read", "estimation"),
+        ]
+        if not by_phase and c.fuses():
+            # the QP's fallback law, when DAQP fails, runs after the compiled call; touchdown
+            # detection stays in other (a timer on every step's check costs more than it)
+            p = profile_robot(self, [*reading, (c.qp, "fallback", "qp_solve")],
+                              stamped=STAMPED_PHASES)
+            c.stamp_into(p.stamps)
+            return
         # the parts one call each, so that each phase has its own timer (the whole-step call
         # would give way to the timers below too, after its checks every step)
         c.by_phase = True
         learning = c if c.residual is not None else None
         profile_robot(self, [
-            (self.latency, "read", "estimation"),
-            (self.noise, "read", "estimation"),
-            (self.sensors, "read", "estimation"),
+            *reading,
             (self, "_swing_foot_touching", "outputs"),
             (self, "_touchdown", "outputs"),
             (c.outputs, "update", "outputs"),
@@ -183,12 +206,20 @@ class BipedRobot(SampleAccounting):
     def timing_breakdown_us(self) -> dict[str, float] | None:
         """Median [us] per phase of the profiled control steps, or None if not profiled.
 
-        Phases: estimation (sensor guard, only with faults enabled), outputs (touchdown
-        detection, y, dy, J_y, the phase s and the finite-difference ydd), nominal_model
-        (a_bar, b_bar), learner (the residual step: label, update, window collection, corrected
-        terms, gain check, holding the sample), qp_build, qp_solve (the solver, and the fallback
-        law when it fails), other (taking the QP's input, torque mapping, bookkeeping) and
-        control (the whole step).
+        The stamped whole step (``profile=true``, the default path): estimation (the reading:
+        sensor guard, noise, latency, when configured), outputs (touchdown detection and
+        handling in Python, then y, dy, J_y, the phase s and the finite-difference ydd in the
+        compiled call), nominal_model (a_bar, b_bar), learner (the residual step's event and
+        update: label, learn, corrected terms, gain check; 0 for the nominal controller),
+        qp_build, qp_solve (DAQP's call alone, and the fallback law when it fails), take_input
+        (the solution into u, the motor torques and the held input), other (the Python around
+        the compiled call: the table's checks, the QP's record, window collection), profiler
+        (the clock stamps' and timers' own cost) and control (the whole step). Over the steps
+        the compiled call made (all but the first, which holds no sample yet).
+
+        The parts' path (``profile=phases``, or a step that is not fused): the same phases
+        but take_input, each a timed Python call; learner then also holds the sample, and
+        other takes the QP's input and maps the torques.
         """
         return None if self.profiler is None else self.profiler.medians_us()
 

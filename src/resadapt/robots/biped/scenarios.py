@@ -2,7 +2,7 @@
 
 Every leaf is a ``--set`` key, e.g. ``mass_scale=2``, ``clf.eps=0.02``, ``learner.window=10``,
 ``faults.dropout_rate=0.01``, ``faults.sensor_nan_rate=0.01``, ``sensor_noise=1``,
-``delay.sensor=0.002``, ``profile=true``.
+``delay.sensor=0.002``, ``profile=true`` (or ``profile=phases``).
 """
 
 from __future__ import annotations
@@ -181,9 +181,11 @@ class BipedConfig:
     # the l1 baseline's settings (``--controller l1``; docs/baselines.md)
     l1: BipedL1Config = field(default_factory=BipedL1Config)
     rl: RlConfig = field(default_factory=RlConfig)
-    profile: bool = field(
-        default=False,
-        metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
+    profile: Literal["false", "true", "phases"] = field(
+        default="false",
+        metadata={"help": "time the control step's phases (summary timing.breakdown_us): "
+                          "true = the whole-step call's own clock stamps (the step that runs), "
+                          "phases = the parts one timed call each (the phase-by-phase path)"},
     )
 
     validate_input_scale = validate_friction = staticmethod(rules.positive)
