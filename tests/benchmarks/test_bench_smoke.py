@@ -27,7 +27,7 @@ REQUIRED = [
     "quadruped.breakdown_us.learner", "quadruped.breakdown_us.qp_build",
     "quadruped.breakdown_us.qp_solve", "quadruped.breakdown_us.control",
 ]
-SOLVERS = ["daqp_direct", "solve_qp_daqp", "quadprog_direct", "solve_qp_quadprog"]
+SOLVERS = ["daqp_direct", "solve_qp_daqp", "quadprog_direct", "solve_qp_quadprog", "daqp_compiled"]
 
 
 def _get(report: dict, dotted: str):

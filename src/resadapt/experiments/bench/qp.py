@@ -6,7 +6,8 @@ needs nothing robot-specific: :func:`record_qps` wraps the ``solve`` of that obj
 ``in_place`` QP (every solve goes through it, whichever of the object's methods the controller
 calls; an object without one: its own ``solve``) for one run and copies every n-th
 ``result.problem``. Each solver then solves the same problems (:func:`bench_qp_family`); only
-the solve call is timed.
+the solve call is timed. The row ``daqp_compiled`` (:func:`daqp_compiled`) is DAQP's C call
+made and timed inside compiled code, as the fused control steps make it.
 """
 
 from __future__ import annotations
@@ -15,8 +16,11 @@ import math
 import time
 from collections.abc import Callable
 
+import numba
 import numpy as np
 
+from resadapt._compiled import clock_ns
+from resadapt.control.qp import daqp_call_table
 from resadapt.experiments.bench.control_step import benched_robots
 
 PROXQP_EPS = 1e-7  # absolute tolerance given to ProxQP (its default 1e-3 is not comparable)
@@ -205,6 +209,11 @@ def bench_qp_family(problems: list, repeats: int = 3) -> dict:
                 row[i] = clock() - t0
                 if r == 0:  # a copy: some solvers return views of state they reuse
                     solutions[name][i] = None if x is None else np.array(x, dtype=float)
+    names = list(table)
+    compiled = daqp_compiled(problems, repeats)
+    if compiled is not None:  # timed inside compiled code: best per problem already
+        times["daqp_compiled"], solutions["daqp_compiled"] = compiled[0][None, :], compiled[1]
+        names.append("daqp_compiled")
     reference = solutions["daqp_direct"]
     out = {
         "n_problems": len(problems),
@@ -212,7 +221,7 @@ def bench_qp_family(problems: list, repeats: int = 3) -> dict:
         "n_constraint_rows": int(problems[0].n_constraints) if problems else 0,
         "solvers": {},
     }
-    for name in table:
+    for name in names:
         best = np.min(times[name], axis=0) * 1e6
         failures, max_dx, max_viol = 0, 0.0, 0.0
         for qp, x, ref in zip(problems, solutions[name], reference, strict=True):
@@ -234,6 +243,53 @@ def bench_qp_family(problems: list, repeats: int = 3) -> dict:
     for row in out["solvers"].values():
         row["vs_daqp_direct"] = round(row["median_us"] / daqp_us, 2) if daqp_us > 0 else None
     return out
+
+
+def daqp_compiled(problems: list, repeats: int = 3) -> tuple[np.ndarray, list] | None:
+    """DAQP's C call made from compiled code on each problem: per problem the best time [s] of
+    ``repeats`` and the solution (None where it failed); None when DAQP's direct call is
+    unavailable. The call is :func:`~resadapt.control.qp.daqp_call_table` on an
+    :class:`~resadapt.control.qp.InPlaceQP` holding the problem, the call the fused control
+    steps make, timed inside the compiled code with :func:`~resadapt._compiled.clock_ns`
+    around the call alone: what a stamped ``qp_solve`` phase times, without the Python call
+    (argument checks, output arrays) that ``daqp_direct``'s ``daqp.solve`` adds."""
+    from resadapt.control.qp import InPlaceQP, daqp_arrays
+
+    held: dict = {}  # one InPlaceQP per (variables, rows), refilled per problem (not timed)
+    best = np.full(len(problems), np.inf)
+    solutions: list = [None] * len(problems)
+    for r in range(repeats):
+        for i, qp in enumerate(problems):
+            H, g, A, bu, bl, sense = daqp_arrays(qp)
+            key = (g.shape[0], A.shape[0])
+            if key not in held:
+                held[key] = InPlaceQP(*key)
+            target = held[key]
+            target.H[:], target.g[:], target.A[:] = H, g, A
+            target.bupper[:], target.blower[:], target.sense[:] = bu, bl, sense
+            table = target.direct_table()
+            if table is None:
+                return None
+            ns, exitflag, finite = _timed_daqp_call(table)
+            best[i] = min(best[i], ns * 1e-9)
+            if r == 0 and finite and exitflag in (1, 2):
+                solutions[i] = _x_of(table).copy()
+    return best, solutions
+
+
+@numba.njit(cache=True)
+def _timed_daqp_call(table):
+    """(ns, exit flag, x finite) of one :func:`~resadapt.control.qp.daqp_call_table`."""
+    t0 = clock_ns()
+    exitflag, _iterations, finite = daqp_call_table(table)
+    return clock_ns() - t0, exitflag, finite
+
+
+def _x_of(table: np.ndarray) -> np.ndarray:
+    from resadapt.control.qp import D_N, D_X
+    from resadapt.sim.mujoco_c import f64_array
+
+    return f64_array(table[D_X], table[D_N])
 
 
 def bench_qp(quick: bool = False) -> dict:
