@@ -1,0 +1,18 @@
+#!/bin/bash
+# resadapt bench --json, the reference tree (REF, e3312db) and this tree (NEW) alternating,
+# 3 rounds; each report's last line into OUT/{ref,new}-ROUND.json.
+#   REF=/work/wt/ref-e3312 NEW=/work/wt/phasetime docs/results/phasetime/bench.sh OUT
+out=${1:-/tmp/phasetime-bench}
+ref=${REF:-/work/wt/ref-e3312}
+new=${NEW:-/work/wt/phasetime}
+py=${PYTHON:-/work/main/.venv/bin/python}
+mkdir -p "$out" && cd "$out" || exit 1
+for r in 1 2 3; do
+  for t in ref new; do
+    if [ $t = ref ]; then src=$ref/src; else src=$new/src; fi
+    date -u +"%H:%M:%S start $t $r" >> log
+    PYTHONPATH=$src MUJOCO_GL=egl nice -n 10 "$py" -m resadapt bench --json 2> $t-$r.err \
+      | tail -1 > $t-$r.json
+    date -u +"%H:%M:%S end $t $r (load $(cut -d' ' -f1-3 /proc/loadavg))" >> log
+  done
+done
