@@ -100,3 +100,18 @@ def test_kernels_calling_clock_ns_load_from_the_disk_cache(tmp_path):
                            text=True, check=True).stdout.split() for _ in range(2)]
     assert runs[0] == ["0", "1"]  # compiled and saved in the empty cache
     assert runs[1] == ["1", "0"]  # loaded
+
+
+def test_stamp_writes_the_clock_into_its_entry_unless_the_address_is_zero():
+    import time
+
+    import numpy as np
+
+    from resadapt._compiled import stamp
+
+    stamps = np.zeros(3, dtype=np.int64)
+    stamp(0, 1)  # not profiling: nothing written anywhere
+    before = time.monotonic_ns()
+    stamp(stamps.ctypes.data, 1)
+    assert stamps[0] == 0 and stamps[2] == 0
+    assert before <= stamps[1] <= time.monotonic_ns()

@@ -226,3 +226,28 @@ def test_a_compiled_step_stamps_monotone_phases_within_the_whole_step():
     assert (s["sines"] + s["cosines"] <= s["control"]).all()
     parts = sum(s[k] for k in ("sines", "cosines", "estimation", "other", "profiler"))
     assert (parts <= s["control"] + 1e-6).all()
+
+
+def test_several_stamped_calls_in_one_step_add_up():
+    """A step that makes two stamped calls collects after the first: both count."""
+    from resadapt.sim.profile import StampProfiler
+
+    toy = StampedToy(None)
+    p = toy.profiler = StampProfiler(("a", "b"), clock=toy.clock, stamp_cost_ns=0.0)
+
+    def control():
+        p.stamps[:] = (100, 300, 400)
+        assert p.collect()
+        assert not p.collect()  # nothing new since
+        p.stamps[:] = (1000, 1500, 1600)
+        toy.clock.now += 10e-6
+        return 7
+
+    toy.control = control
+    p.attach(toy)
+    toy.control()
+    s = p.samples_us()
+    assert p.n_stamped == 1
+    np.testing.assert_allclose(s["a"], 0.2 + 0.5)
+    np.testing.assert_allclose(s["b"], 0.1 + 0.1)
+    np.testing.assert_allclose(s["other"], 10.0 - 0.9)
