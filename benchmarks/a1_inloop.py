@@ -4,10 +4,13 @@
 
 Two robots of the same configuration (residual controller, the bench scenario plus ``--set``)
 are stepped alternately, as the run loop steps one (control, record, physics, fall check):
-one plain, the other with a clock around each call its step makes (the controller's two
-compiled calls ``plan_step_at`` and ``solve_and_drive_at``, the residual's ``update`` and
-``hold``, the QP object's ``step_table`` and ``record_step``; in a tree before the address
-table, ``plan_step``, ``legs_at`` and the QP's ``solve``). The plain robot gives the step's
+one plain, the other with a clock around each call its step makes (in a tree with the whole
+step, its one compiled call ``whole_step_at`` and, on the steps a leg lifts off, ``rest_step_at``;
+before it, the controller's two compiled calls ``plan_step_at`` and ``solve_and_drive_at``, the
+residual's ``update`` and ``hold``, the QP object's ``step_table`` and ``record_step``; in a tree
+before the address table, ``plan_step``, ``legs_at`` and the QP's ``solve``; a clock on the
+residual's or the QP's methods would take the whole step's robot off its path, so a whole-step
+tree times its kernels only). The plain robot gives the step's
 median [us]; the timed one the median of each call, and ``glue``, the rest of its step (the
 Python of ``QuadrupedRobot.control`` and ``TrotController.compute`` between the calls, with
 the timers' own cost, about 0.1 us per call). In the loop every call costs 2-4x what it costs
@@ -30,10 +33,14 @@ from resadapt.robots.quadruped import controller as controller_module
 
 # the controller's compiled calls its Python makes: the address-table step's, or (a tree
 # before it) the ones of the step with array arguments, whose QP call is inside qp.solve
-KERNELS = (("plan_step_at", "solve_and_drive_at") if hasattr(controller_module, "plan_step_at")
+WHOLE = hasattr(controller_module, "whole_step_at")
+KERNELS = (("whole_step_at", "rest_step_at") if WHOLE
+           else ("plan_step_at", "solve_and_drive_at") if hasattr(controller_module, "plan_step_at")
            else ("plan_step", "legs_at"))
-QP_METHODS = tuple(name for name in ("step_table", "record_step", "solve")
-                   if name != "solve" or not hasattr(controller_module, "plan_step_at"))
+QP_METHODS = () if WHOLE else tuple(
+    name for name in ("step_table", "record_step", "solve")
+    if name != "solve" or not hasattr(controller_module, "plan_step_at"))
+RESIDUAL_METHODS = () if WHOLE else ("update", "hold")
 
 
 def _timed(f, out: list):
@@ -59,7 +66,7 @@ def measure(overrides: dict, steps: int, timed_first: bool, warm: int = 300) -> 
         robot.control()
     calls: dict[str, list] = {}
     residual, qp = timed.residual, timed.controller.qp
-    for owner, label, name in ((residual, "residual", "update"), (residual, "residual", "hold"),
+    for owner, label, name in (*((residual, "residual", m) for m in RESIDUAL_METHODS),
                                *((qp, "qp", m) for m in QP_METHODS)):
         if hasattr(owner, name):
             calls[f"{label}.{name}"] = []
@@ -73,12 +80,14 @@ def measure(overrides: dict, steps: int, timed_first: bool, warm: int = 300) -> 
     if not timed_first:
         order = order[::-1]
     steps_us = {"plain": [], "timed": []}
+    per_call = {name: [] for name in calls}  # each call's time per timed step (0: not made)
     clock = time.perf_counter_ns
     try:
         for i in range(warm + steps):
             for robot, key, functions in order:
                 for name, f in functions.items():
                     setattr(controller_module, name, f)
+                before = {name: len(values) for name, values in calls.items()}
                 t0 = clock()
                 robot.control()
                 dt = clock() - t0
@@ -87,6 +96,9 @@ def measure(overrides: dict, steps: int, timed_first: bool, warm: int = 300) -> 
                 robot.fall_reason()
                 if i >= warm:
                     steps_us[key].append(dt / 1e3)
+                    if key == "timed":
+                        for name, values in calls.items():
+                            per_call[name].append(sum(values[before[name]:]) / 1e3)
     finally:
         for name, f in kernels.items():
             setattr(controller_module, name, f)
@@ -94,10 +106,9 @@ def measure(overrides: dict, steps: int, timed_first: bool, warm: int = 300) -> 
         raise RuntimeError("the timed robot computed other torques than the plain one")
     out = {"step": float(np.median(steps_us["plain"])),
            "timed_step": float(np.median(steps_us["timed"]))}
-    n = len(steps_us["timed"])
-    per_step = np.zeros(n)
-    for name, values in calls.items():
-        values = np.array(values[-n:]) / 1e3 if values else np.zeros(n)
+    per_step = np.zeros(len(steps_us["timed"]))
+    for name, values in per_call.items():
+        values = np.array(values)
         out[name] = float(np.median(values))
         per_step += values
     out["glue"] = float(np.median(np.array(steps_us["timed"]) - per_step))

@@ -200,3 +200,38 @@ def test_the_result_of_a_whole_step_solve_is_recorded_when_read():
     result = qp.result
     assert result.found and result.iterations > 0 and result.status == "daqp exitflag 1"
     assert result.x is qp.forces and result.problem is qp.problem
+
+
+@pytest.mark.parametrize("overrides", [{"payload.mass": "12"}, {"learn": "linear"}])
+def test_profile_true_stamps_the_whole_step_and_changes_nothing(overrides):
+    """``profile=true``: the whole step's call stamps its phases (the stamped profiler sees
+    every step after the residual's first two, lift-offs included: two stamped calls then);
+    the run is the unprofiled one. ``profile=phases`` times the parts one call each."""
+    from resadapt.robots.quadruped.controller import STAMPED_PHASES
+    from resadapt.sim.loop import run_loop
+    from resadapt.sim.profile import StampProfiler
+
+    plain = run_loop(_robot(overrides), 0.6).series
+    robot = _robot({**overrides, "profile": "true"})
+    stamped = run_loop(robot, 0.6).series
+    for key in plain:
+        np.testing.assert_array_equal(plain[key], stamped[key], err_msg=key)
+    profiler = robot.profiler
+    assert isinstance(profiler, StampProfiler) and profiler.stamp_phases == STAMPED_PHASES
+    assert robot.controller._whole is not None and not robot.controller.phase_by_phase
+    assert profiler.n_stamped == profiler.n_steps - 2 == 298
+    samples = profiler.samples_us()
+    for name in STAMPED_PHASES:
+        assert (samples[name] >= 0).all(), name
+    assert np.median(samples["learner"]) > 0 and np.median(samples["qp_solve"]) > 0
+    # the phases, the Python around the call and the timers' own cost: within the step (the
+    # attached wrapper's own call stays outside its clock readings)
+    parts = sum(samples[name] for name in (*STAMPED_PHASES, "other", "profiler"))
+    assert (parts <= samples["control"] + 1e-6).all()
+
+    by_phase = _robot({**overrides, "profile": "phases"})
+    phased = run_loop(by_phase, 0.6).series
+    np.testing.assert_array_equal(plain["torque"], phased["torque"])
+    assert by_phase.controller.phase_by_phase and by_phase.controller._whole is None
+    assert not isinstance(by_phase.profiler, StampProfiler)
+    assert {"gait", "learner", "qp_solve"} <= set(by_phase.timing_breakdown_us())

@@ -3,7 +3,7 @@
 Every leaf is a ``--set`` key, e.g. ``payload.mass=10``, ``payload.schedule=0.9:5,5.4:10``,
 ``command.vx=0.3``, ``torque_limit=inf``, ``estimator=kalman``, ``learn=linear``,
 ``faults.dropout_rate=0.01``, ``delay.sensor=0.002``, ``learner.label_clip=5``,
-``profile=true``, ``plant=menagerie``, ``plant.file=PATH``.
+``profile=true`` (or ``profile=phases``), ``plant=menagerie``, ``plant.file=PATH``.
 """
 
 from __future__ import annotations
@@ -303,9 +303,11 @@ class QuadrupedConfig:
     identification: IdentificationConfig = field(default_factory=IdentificationConfig)
     integral: IntegralConfig = field(default_factory=IntegralConfig)
     rff: RffConfig = field(default_factory=RffConfig)
-    profile: bool = field(
-        default=False,
-        metadata={"help": "time the control step's phases (summary timing.breakdown_us)"},
+    profile: Literal["false", "true", "phases"] = field(
+        default="false",
+        metadata={"help": "time the control step's phases (summary timing.breakdown_us): "
+                          "true = the whole-step call's own clock stamps (the step that runs), "
+                          "phases = the parts one timed call each (the phase-by-phase path)"},
     )
 
     @staticmethod

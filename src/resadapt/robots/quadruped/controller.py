@@ -31,7 +31,7 @@ import time
 import numpy as np
 from numba import njit
 
-from resadapt._compiled import sources_checksum
+from resadapt._compiled import clock_ns, sources_checksum
 from resadapt.control.gait import F_STANCE, PeriodicGait, gait_phase, schedule
 from resadapt.control.qp import D_SIZE, daqp_call_table
 from resadapt.learning._split_kernels import split_kernel
@@ -197,19 +197,48 @@ _clock = time.perf_counter
 
 
 @njit(cache=True)
-def plan(t, gait_times, gait_flags, state, ctrl):
-    """The step's first phases in one call: the gait schedule at ``t``
-    (:func:`~resadapt.control.gait.schedule`), the nominal model and the desired
-    accelerations, on the buffers of the gait, the :class:`~.estimator.BaseState` and the
-    controller (``C_*``). Returns True if some leg lifted off (its swing start is latched by
-    the caller)."""
-    lifted = schedule(t, gait_times, gait_flags)
+def nominal_terms(state, ctrl):
+    """The nominal model (:func:`nominal_model`) and the desired accelerations
+    (:func:`desired_accel`) at the :class:`~.estimator.BaseState` buffer ``state``, on the
+    controller's buffer (``C_*``)."""
     rot, _, _, twist, _, _, _, _, _, _ = state_views(state)
     nominal_model(rot, ctrl[C_INV_MASS], ctrl[C_INV_INERTIA:C_INV_INERTIA + 9].reshape((3, 3)),
                   ctrl[C_A_BAR:C_A_BAR + 36].reshape((6, 6)), ctrl[C_B_BAR:C_B_BAR + 6])
     desired_accel(rot, state[ST_HEIGHT], twist, state[ST_YAW], ctrl[C_PD:C_PD + N_PD_SETTINGS],
                   ctrl[C_PDD_DES:C_PDD_DES + 6])
+
+
+@njit(cache=True)
+def plan(t, gait_times, gait_flags, state, ctrl):
+    """The step's first phases in one call: the gait schedule at ``t``
+    (:func:`~resadapt.control.gait.schedule`), the nominal model and the desired
+    accelerations (:func:`nominal_terms`), on the buffers of the gait, the
+    :class:`~.estimator.BaseState` and the controller (``C_*``). Returns True if some leg
+    lifted off (its swing start is latched by the caller)."""
+    lifted = schedule(t, gait_times, gait_flags)
+    nominal_terms(state, ctrl)
     return lifted
+
+
+@njit(cache=True)
+def label_difference(state, ctrl, fd_state, fd_last, fd_estimate, fd_params, fresh):
+    """The residual's label: the finite difference of the estimated twist
+    (:meth:`~resadapt.learning.accel.FiniteDifferenceAccel.update` on its ``kernel_arrays``;
+    a held reading, ``fresh`` False, enters as NaN so that the next difference spans the gap)
+    and the last labelled acceleration ``C_LAST_ACCEL``, as
+    :meth:`TrotController._measure_accel` does. Returns whether ``fd_estimate`` holds an
+    estimate (False when ``fd_state`` is empty: no difference)."""
+    if fd_state.shape[0] == 0:
+        return False
+    if fresh:
+        have = _difference(state[ST_TWIST:ST_TWIST + 6], fd_state, fd_last, fd_estimate,
+                           fd_params)
+    else:
+        have = _difference(np.full(6, np.nan), fd_state, fd_last, fd_estimate, fd_params)
+    if have and fresh and ctrl[C_PREV_FRESH] != 0.0:
+        ctrl[C_LAST_ACCEL:C_LAST_ACCEL + 6] = fd_estimate
+    ctrl[C_PREV_FRESH] = 1.0 if fresh else 0.0
+    return have
 
 
 @njit(cache=True)
@@ -217,27 +246,15 @@ def plan_step(t, gait_times, gait_flags, state, ctrl, qpos, qvel, kin, fd_state,
               fd_estimate, fd_params, fresh):
     """The step up to the residual's update in one call: the exact state from the simulator's
     ``qpos``, ``qvel`` (:func:`~.estimator.exact_state`; skipped when ``qpos`` is empty: the
-    state was estimated before), :func:`plan`, then the residual's label (skipped when
-    ``fd_state`` is empty): the finite difference of the estimated twist
-    (:meth:`~resadapt.learning.accel.FiniteDifferenceAccel.update` on its ``kernel_arrays``;
-    a held reading, ``fresh`` False, enters as NaN so that the next difference spans the gap)
-    and the last labelled acceleration ``C_LAST_ACCEL``, as
-    :meth:`TrotController._measure_accel` does. Returns the ``PLAN_*`` flags."""
+    state was estimated before), the residual's label (:func:`label_difference`, skipped when
+    ``fd_state`` is empty), then :func:`plan` (the label depends on the state only, the plan
+    does not touch what it writes). Returns the ``PLAN_*`` flags."""
     if qpos.shape[0]:
         exact_state(qpos, qvel, kin, state)
-    flags = PLAN_LIFTED if plan(t, gait_times, gait_flags, state, ctrl) else 0
-    if fd_state.shape[0] == 0:
-        return flags
-    if fresh:
-        have = _difference(state[ST_TWIST:ST_TWIST + 6], fd_state, fd_last, fd_estimate,
-                           fd_params)
-    else:
-        have = _difference(np.full(6, np.nan), fd_state, fd_last, fd_estimate, fd_params)
-    if have:
-        flags |= PLAN_ACCEL
-        if fresh and ctrl[C_PREV_FRESH] != 0.0:
-            ctrl[C_LAST_ACCEL:C_LAST_ACCEL + 6] = fd_estimate
-    ctrl[C_PREV_FRESH] = 1.0 if fresh else 0.0
+    flags = PLAN_ACCEL if label_difference(state, ctrl, fd_state, fd_last, fd_estimate,
+                                           fd_params, fresh) else 0
+    if plan(t, gait_times, gait_flags, state, ctrl):
+        flags |= PLAN_LIFTED
     return flags
 
 
@@ -348,6 +365,14 @@ _KINDS = {RESIDUAL_FULL: K_FULL, RESIDUAL_LINEAR: K_LINEAR}
 # lifted off (nothing after the plan was done: the caller latches the swing starts, then
 # calls rest_step_at with this answer); the step has an acceleration estimate (for rest_step_at)
 W_DONE, W_ACCEPTED, W_LATCH, W_HAVE = 1, 2, 4, 8
+# The phases whole_step_at stamps with ``profile=true`` (resadapt.sim.profile.StampProfiler),
+# in order: estimation (the exact state read from the simulator, when the step reads it, and
+# the label's difference), gait, nominal_model (a_bar, b_bar and the desired accelerations),
+# learner (the residual's update), qp_build, qp_solve (DAQP's call alone), legs (swing PD,
+# stance torques, the wrench, the motors, the held input).
+STAMPED_PHASES = ("estimation", "gait", "nominal_model", "learner", "qp_build", "qp_solve",
+                  "legs")
+N_STAMPS = len(STAMPED_PHASES) + 1
 
 
 def _whole_step_kernels(fingerprint: int):
@@ -377,9 +402,29 @@ def _whole_step_kernels(fingerprint: int):
         _ = fingerprint
         if not _holds_sample(table):
             return 0
-        flags = plan_step_at(t, table, fresh)
-        code = W_HAVE if flags & PLAN_ACCEL else 0
-        if flags & PLAN_LIFTED:
+        stamps = table[W_STAMPS]
+        _stamp(stamps, 0)
+        state = f64_array(table[T_STATE], ST_SIZE)
+        ctrl = f64_array(table[T_CTRL], C_SIZE)
+        n_qpos = table[T_N_QPOS]
+        if n_qpos:
+            exact_state(f64_array(table[T_QPOS], n_qpos),
+                        f64_array(table[T_QVEL], table[T_N_QVEL]),
+                        f64_matrix(table[T_READ_KIN], 4, N_KIN), state)
+        n_fd = table[T_N_FD]
+        code = W_HAVE if label_difference(
+            state, ctrl, f64_array(table[T_FD_STATE], table[T_N_FD_STATE]),
+            f64_array(table[T_FD_LAST], n_fd), f64_array(table[T_FD_ESTIMATE], n_fd),
+            f64_array(table[T_FD_PARAMS], table[T_N_FD_PARAMS]), fresh) else 0
+        _stamp(stamps, 1)
+        times, flags = _gait_at(table)
+        lifted = schedule(t, times, flags)
+        _stamp(stamps, 2)
+        nominal_terms(state, ctrl)
+        _stamp(stamps, 3)
+        if lifted:
+            for i in range(4, N_STAMPS):  # the rest of the step in rest_step_at's call
+                _copy_stamp(stamps, i)
             return code | W_LATCH
         return rest_step_at(table, code, fresh)
 
@@ -394,6 +439,11 @@ def _whole_step_kernels(fingerprint: int):
         to the QP's buffer (``Q_OUTCOME_PENDING``: ``StanceForceQP.result`` records it when
         read)."""
         _ = fingerprint
+        stamps = table[W_STAMPS]
+        if code & W_LATCH:  # a call of its own, after the latch: the plan's phases are empty
+            _stamp(stamps, 0)
+            for i in range(1, 4):
+                _copy_stamp(stamps, i)
         ctrl = f64_array(table[T_CTRL], C_SIZE)
         kind = table[W_KIND]
         if kind != K_NOMINAL:
@@ -420,6 +470,7 @@ def _whole_step_kernels(fingerprint: int):
                 RESIDUAL_FULL(ydd, a_bar, b_bar, ws0, f0, s0)
             else:
                 RESIDUAL_LINEAR(ydd, a_bar, b_bar, ws0, f0, s0)
+        _stamp(stamps, 4)
         times, flags = _gait_at(table)
         state = f64_array(table[T_STATE], ST_SIZE)
         qbuf = f64_array(table[T_QP], Q_SIZE)
@@ -430,13 +481,19 @@ def _whole_step_kernels(fingerprint: int):
                           f64_matrix(table[T_H], 12, 12), f64_array(table[T_G], 12),
                           f64_matrix(table[T_A], n_rows, 12), f64_array(table[T_BU], n_bounds),
                           f64_array(table[T_BL], n_bounds))
+        _stamp(stamps, 5)
         exitflag, iterations, finite = daqp_call_table(table[T_DAQP:T_DAQP + D_SIZE])
+        _stamp(stamps, 6)
         qbuf[Q_OUTCOME_PENDING] = 1.0
         qbuf[Q_EXITFLAG] = exitflag
         qbuf[Q_ITERATIONS] = iterations
         qbuf[Q_FINITE] = 1.0 if finite else 0.0
         qbuf[Q_SOLVE_S] = np.nan
+        if stamps != 0:
+            qbuf[Q_SOLVE_S] = (i64_array(stamps, N_STAMPS)[6]
+                               - i64_array(stamps, N_STAMPS)[5]) * 1e-9
         if not (finite and (exitflag == 1 or exitflag == 2)):
+            _copy_stamp(stamps, 7)  # the caller makes the fallback's legs
             return code | W_DONE
         legs_at(times, flags, state, ctrl, qbuf, f64_matrix(table[T_KIN], 4, N_KIN),
                 f64_array(table[T_ACT], table[T_N_ACT]),
@@ -450,15 +507,40 @@ def _whole_step_kernels(fingerprint: int):
                 u1 = f64_array(table[W_U1], 6)
                 for k in range(6):
                     u1[k] = wrench[k]
+        _stamp(stamps, 7)
         return code | W_DONE | W_ACCEPTED
+
+    def stamp(address, i):
+        """The clock into entry ``i`` of the stamps at ``address`` (0: not profiling, no clock
+        call)."""
+        _ = fingerprint
+        if address != 0:
+            i64_array(address, N_STAMPS)[i] = clock_ns()
+
+    def copy_stamp(address, i):
+        """Entry ``i`` of the stamps = entry ``i - 1``: an empty phase."""
+        _ = fingerprint
+        if address != 0:
+            stamps = i64_array(address, N_STAMPS)
+            stamps[i] = stamps[i - 1]
 
     # (the kernels call each other by their module-global names: a local name would be a
     # closure cell holding a function)
-    return tuple(njit(cache=True)(f) for f in (holds, whole, rest))
+    return tuple(njit(cache=True)(f) for f in (holds, whole, rest, stamp, copy_stamp))
 
 
-_holds_sample, whole_step_at, rest_step_at = _whole_step_kernels(sources_checksum(
-    "robots/quadruped/*.py", "control/*.py", "learning/*.py", "sim/mujoco_c.py"))
+_holds_sample, whole_step_at, rest_step_at, _stamp, _copy_stamp = _whole_step_kernels(
+    sources_checksum("robots/quadruped/*.py", "control/*.py", "learning/*.py",
+                     "sim/mujoco_c.py", "_compiled.py"))
+
+
+class _NoStep:
+    """Pads the whole step's guard where the residual has fewer than two steps."""
+
+    learner = None
+
+
+_NO_STEP, _NO_DICT = _NoStep(), {}  # (the padding dict is never written)
 
 
 def _model_entry(array, shape) -> int:
@@ -526,6 +608,7 @@ class TrotController:
         # object and whenever something it rests on changes
         self._whole = self._whole_state = self._whole_guard = None
         self._phase_by_phase = False
+        self._stamps = self._collect = None  # a profiler's stamps (see stamp_phases)
         self._act = self._out_ctrl = np.zeros(0)  # the motors, once ``drive`` names them
         self.qp_failures = 0
         # the acceleration of the last labelled sample
@@ -612,6 +695,18 @@ class TrotController:
         self.accel = accel
         self._whole_state = self._whole = None
 
+    def stamp_phases(self, stamps: np.ndarray | None, collect=None) -> None:
+        """From now on the whole step (:func:`whole_step_at`) writes the clock at the
+        boundaries of :data:`STAMPED_PHASES` into ``stamps`` (int64, :data:`N_STAMPS`
+        entries: a :class:`~resadapt.sim.profile.StampProfiler`'s, kept referenced here), and
+        on a step a leg lifts off calls ``collect()`` between its two calls (each stamps every
+        phase; the profiler adds them up). None: no stamps (the same machine code, no clock
+        call)."""
+        if stamps is not None and (stamps.dtype != np.int64 or stamps.shape != (N_STAMPS,)):
+            raise ValueError(f"stamps must be an int64 array of {N_STAMPS} entries")
+        self._stamps, self._collect = stamps, collect
+        self._whole_state = self._whole = None
+
     @property
     def phase_by_phase(self) -> bool:
         """True: run the phases as separate calls (what profiling times); False (default):
@@ -634,7 +729,7 @@ class TrotController:
     @property
     def reads_state(self) -> bool:
         """:meth:`compute` reads the exact state itself (see :meth:`read_exact_state`)."""
-        return self._reading is not None and not self.phase_by_phase
+        return self._reading is not None and not self._phase_by_phase
 
     def drive(self, act: np.ndarray, out_ctrl: np.ndarray) -> None:
         """From now on, each :meth:`compute` also clips its torques at the motors' limits and
@@ -711,23 +806,24 @@ class TrotController:
         if state is not self._whole_state:
             whole = self.whole_table(state)
         elif whole is not None:
-            # what whole_table's answer rested on, unchanged (identity checks, no calls: the
-            # step's Python runs on cold caches after the plant's step)
-            (residual, rd, groups, qd, ipd, solver, solve, cls, cls_solve) = self._whole_guard
-            if (self.residual is not residual or "update" in rd or "hold" in rd
-                    or "begin_update" in rd or "build" in qd or "solve" in qd
-                    or "step_table" in qd or "record_step" in qd or "solve" in ipd
-                    or solver.solve is not solve or cls.solve is not cls_solve):
+            # what whole_table's answer rested on, unchanged. A hook (a tool's timer, a
+            # recorder, a test's spy) is an instance attribute of the QP, its in-place QP, the
+            # residual or a group's step: it changes the size of that object's dict (the
+            # methods it replaces are class attributes). The sizes, the learners, DAQP's and
+            # InPlaceQP's solve, by identity: no calls, and few objects touched, since the
+            # step's Python runs on cold caches after the plant's step.
+            (residual, d0, d1, d2, d3, d4, size, s0, l0, s1, l1, solver, solve, cls,
+             cls_solve) = self._whole_guard
+            if (len(d0) + len(d1) + len(d2) + len(d3) + len(d4) != size
+                    or self.residual is not residual or s0.learner is not l0
+                    or s1.learner is not l1 or solver.solve is not solve
+                    or cls.solve is not cls_solve):
                 whole = self.whole_table(state)
-            else:
-                for gd, step, learner in groups:  # a split's groups: hooked, or swapped
-                    if ("begin_update" in gd or "hold" in gd or "update" in gd
-                            or step.learner is not learner):
-                        whole = self.whole_table(state)
-                        break
         if whole is not None:
             code = whole_step_at(t, whole, sample_ok)
             if code & W_LATCH:
+                if self._collect is not None:  # the first call's stamps, before the second's
+                    self._collect()
                 self._latch(state)
                 code = rest_step_at(whole, code, sample_ok)
             if code & W_DONE:
@@ -774,24 +870,17 @@ class TrotController:
         if daqp_table is None or "step_table" in qp.__dict__ or "record_step" in qp.__dict__:
             return None
         block = np.zeros(W_END - T_SIZE, dtype=np.int64)
-        groups, rd = (), {}  # the residual's groups (dict, step, learner); the split's dict
+        steps: tuple = ()  # the residual's steps, the split's groups
         if residual is None:
             model = (self.a_bar, self.b_bar)
         else:
             model = (residual.a, residual.b)
-            rd = residual.__dict__
-            if any(name in rd for name in ("update", "hold", "begin_update")):
-                return None
             if isinstance(residual, SplitResidualStep):
                 compiled = residual.compiled_update()
                 if compiled is None or compiled[0] is not ROLL_SPLIT_UPDATE:
                     return None
-                kernel, wss, fs, ss, sw = compiled
+                _, wss, fs, ss, sw = compiled
                 steps = residual.steps
-                groups = tuple((step.__dict__, step, step.learner) for step in steps)
-                if any(name in gd for gd, _, _ in groups
-                       for name in ("update", "hold", "begin_update")):
-                    return None
                 arrays = [(ws, f, s, step.u_held)
                           for ws, f, s, step in zip(wss, fs, ss, steps, strict=True)]
                 kind = K_SPLIT
@@ -801,8 +890,10 @@ class TrotController:
                 if kind is None:
                     return None
                 _, ws, f, s = compiled
-                arrays, sw = [(ws, f, s, residual.u_held)], None
-                groups, rd = ((rd, residual, residual.learner),), {}
+                arrays, sw, steps = [(ws, f, s, residual.u_held)], None, (residual,)
+            if any(name in obj.__dict__ for obj in {residual, *steps}
+                   for name in ("update", "hold", "begin_update")):
+                return None
             block[W_KIND - T_SIZE] = kind
             at = W_WS0 - T_SIZE
             for ws, f, s, held in arrays:
@@ -820,10 +911,19 @@ class TrotController:
         table = self._table
         if state is not self._table_state:
             table = self._bind_table(state)
+        if self._stamps is not None:
+            block[W_STAMPS - T_SIZE] = address(self._stamps)
         whole = np.concatenate([table, block])
         whole[T_MODEL_A], whole[T_MODEL_B] = entry_a, entry_b
         whole[T_DAQP:T_DAQP + D_SIZE] = daqp_table
-        self._whole_guard = (residual, rd, groups, *qp.step_guard())
+        qd, ipd, solver, solve, cls, cls_solve = qp.step_guard()
+        dicts = [qd, ipd, *(obj.__dict__ for obj in {residual, *steps} - {None})]
+        if len(dicts) > 5:
+            return None
+        dicts += [_NO_DICT] * (5 - len(dicts))
+        learners = [(step, step.learner) for step in steps] + [(_NO_STEP, None)] * 2
+        self._whole_guard = (residual, *dicts, sum(map(len, dicts)), *learners[0],
+                             *learners[1], solver, solve, cls, cls_solve)
         self.a, self.b = model
         self._whole = whole
         return whole

@@ -160,8 +160,8 @@ class QuadrupedRobot(SampleAccounting):
         self._rec = self._empty_record()
         self._state = state
         self.profiler = None
-        if config.profile:
-            self.enable_profiling()
+        if config.profile != "false":
+            self.enable_profiling(by_phase=config.profile == "phases")
 
     # -- setup ---------------------------------------------------------------------------
     def _load_plant(self, config: QuadrupedConfig, model: ModelFile | None, name: str) -> None:
@@ -210,17 +210,31 @@ class QuadrupedRobot(SampleAccounting):
         return self.controller.qp_failures
 
     # -- profiling -------------------------------------------------------------------------
-    def enable_profiling(self) -> None:
-        """Time the phases of every later control step (see :mod:`resadapt.sim.profile`)."""
+    def enable_profiling(self, by_phase: bool = False) -> None:
+        """Time the phases of every later control step (see :mod:`resadapt.sim.profile`).
+
+        When the controller makes the whole step in one compiled call
+        (:meth:`~.controller.TrotController.whole_table`), that call stamps its own phases
+        (:data:`~.controller.STAMPED_PHASES`, a
+        :class:`~resadapt.sim.profile.StampProfiler`): the breakdown of the step that runs
+        unprofiled. Otherwise, or with ``by_phase`` (``profile=phases``), the step runs one
+        call per phase, each timed (the two-call step's parts; its total is higher than the
+        plain step's)."""
         from resadapt.sim.profile import profile_robot
 
         ctrl = self.controller
+        reading = [(self.latency, "read", "estimation"), (self.sensors, "read", "estimation"),
+                   (self.estimator, "update", "estimation")]
+        if not by_phase and ctrl.whole_table(self._state) is not None:
+            from .controller import STAMPED_PHASES
+
+            profiler = profile_robot(self, reading, stamped=STAMPED_PHASES)
+            ctrl.stamp_phases(profiler.stamps, profiler.collect)
+            return
         learning = ctrl if self.residual is not None else None
         ctrl.phase_by_phase = True  # one call per phase, so that each can be timed
         profile_robot(self, [
-            (self.latency, "read", "estimation"),
-            (self.sensors, "read", "estimation"),
-            (self.estimator, "update", "estimation"),
+            *reading,
             (ctrl, "_schedule", "gait"),
             (ctrl, "_nominal", "nominal_model"),
             (learning, "_measure_accel", "estimation"),
@@ -236,11 +250,14 @@ class QuadrupedRobot(SampleAccounting):
 
         Phases: estimation (sensor guard, estimator, and the finite-difference acceleration
         the label uses), gait, nominal_model, learner (the residual step: label, update,
-        corrected model and gain check, held sample), qp_build, qp_solve, legs (swing PD,
-        stance torques, the wrench G f, the motor limits), other (desired accelerations,
-        bookkeeping) and control (the whole step). The profiled step calls these phases one by
-        one; the plain step fuses gait, nominal model and desired accelerations into one
-        compiled call (docs/quadruped.md, "Speed"), so its total is lower than the sum.
+        corrected model and gain check, held sample), qp_build, qp_solve (DAQP's call),
+        legs (swing PD, stance torques, the wrench G f, the motor limits), other (the Python
+        around the calls), profiler (the timers' own cost) and control (the whole step).
+        With ``profile=true`` and the whole step (:meth:`enable_profiling`), the phases are
+        its compiled call's own stamps (desired accelerations in nominal_model, the held input
+        in legs), its steps are the plain ones; with ``profile=phases`` (or a step that is not
+        one call) each phase is a timed call of its own (desired accelerations in other), and
+        the profiled step is slower than the plain one (docs/quadruped.md, "Speed").
         """
         return None if self.profiler is None else self.profiler.medians_us()
 
