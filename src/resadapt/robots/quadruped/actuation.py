@@ -7,14 +7,13 @@ torques (:meth:`~.controller.TrotController.drive`).
 
 from __future__ import annotations
 
-from numba import njit
-
+from ._jit import kernel
 from .packed import offsets
 
 A_LIMITS, A_CMD, A_TAU, A_SIZE = offsets(12, 12, 12)
 
 
-@njit(cache=True)
+@kernel
 def actuate(tau_cmd, limits, out_cmd, out_tau, out_ctrl):
     """Keep the command, clip joint i at +-``limits[i]`` [N m] (the motors), and set the motor
     inputs. A NaN command stays NaN (the fall detector sees it)."""
@@ -30,7 +29,7 @@ def actuate(tau_cmd, limits, out_cmd, out_tau, out_ctrl):
         out_ctrl[i] = v
 
 
-@njit(cache=True)
+@kernel
 def actuate_at(tau_cmd, act, out_ctrl):
     """:func:`actuate` with the limits and outputs in the actuation buffer ``act`` (``A_*``)."""
     actuate(tau_cmd, act[A_LIMITS:A_LIMITS + 12], act[A_CMD:A_CMD + 12], act[A_TAU:A_TAU + 12],

@@ -29,9 +29,8 @@ import math
 import time
 
 import numpy as np
-from numba import njit
 
-from resadapt._compiled import clock_ns, sources_checksum
+from resadapt._compiled import stamp
 from resadapt.control.gait import F_STANCE, PeriodicGait, gait_phase, schedule
 from resadapt.control.qp import D_SIZE, daqp_call_table
 from resadapt.learning._split_kernels import split_kernel
@@ -49,6 +48,7 @@ from resadapt.learning.split import SplitResidualStep, row_orders
 from resadapt.learning.step import ResidualStep
 from resadapt.sim.mujoco_c import address, bool_matrix, f64_array, f64_matrix, i64_array
 
+from ._jit import kernel
 from .actuation import actuate_at
 from .body import N_KIN, QuadrupedBody
 from .config import QuadrupedConfig
@@ -79,7 +79,7 @@ from .stance_qp import (
 from .swing import N_SWING_SETTINGS, swing_leg_torques, swing_settings
 
 
-@njit(cache=True)
+@kernel
 def nominal_model(rot, inv_mass, inv_inertia_body, out_a, out_b):
     """a_bar = blockdiag(I/m, R I_b^-1 R'), b_bar = (0, 0, -g, 0, 0, 0) (the nominal model);
     ``inv_mass`` = 1/m [1/kg], ``inv_inertia_body`` = I_b^-1 (3, 3), trunk frame."""
@@ -106,7 +106,7 @@ P_HEIGHT, P_VX, P_VY, P_WZ, P_KP, P_KD, P_MAX = 0, 1, 2, 3, 4, 10, 16
 N_PD_SETTINGS = 22
 
 
-@njit(cache=True)
+@kernel
 def desired_accel(rot, height, twist, yaw, settings, out):
     """PD on (x, y, z, tilt, yaw) in world axes; KP on x, y, yaw are zero by default.
 
@@ -133,7 +133,7 @@ def desired_accel(rot, height, twist, yaw, settings, out):
             out[i] = -limit
 
 
-@njit(cache=True)
+@kernel
 def stance_leg_torques(leg, jac, rot, forces, out_tau):
     """tau_leg = J' R' (-f_leg) for a stance leg: the foot pushes the ground with -f."""
     fb0 = -(rot[0, 0] * forces[3 * leg] + rot[1, 0] * forces[3 * leg + 1]
@@ -147,7 +147,7 @@ def stance_leg_torques(leg, jac, rot, forces, out_tau):
                                 + jac[leg, 2, j] * fb2)
 
 
-@njit(cache=True)
+@kernel
 def stance_torques(contact, jac, rot, forces, out_tau):
     """:func:`stance_leg_torques` of every stance leg (swing legs untouched)."""
     for leg in range(4):
@@ -155,7 +155,7 @@ def stance_torques(contact, jac, rot, forces, out_tau):
             stance_leg_torques(leg, jac, rot, forces, out_tau)
 
 
-@njit(cache=True)
+@kernel
 def leg_torques(contact, phase, start_h, rot, heading, twist, q, qd, jac, forces, g_map,
                 swing, kin, out_tau, out_q_des, out_wrench):
     """All 12 joint torques and the wrench the stance forces exert.
@@ -196,7 +196,7 @@ _difference = compiled_difference()  # FiniteDifferenceAccel.update's kernel
 _clock = time.perf_counter
 
 
-@njit(cache=True)
+@kernel
 def nominal_terms(state, ctrl):
     """The nominal model (:func:`nominal_model`) and the desired accelerations
     (:func:`desired_accel`) at the :class:`~.estimator.BaseState` buffer ``state``, on the
@@ -208,7 +208,7 @@ def nominal_terms(state, ctrl):
                   ctrl[C_PDD_DES:C_PDD_DES + 6])
 
 
-@njit(cache=True)
+@kernel
 def plan(t, gait_times, gait_flags, state, ctrl):
     """The step's first phases in one call: the gait schedule at ``t``
     (:func:`~resadapt.control.gait.schedule`), the nominal model and the desired
@@ -220,7 +220,7 @@ def plan(t, gait_times, gait_flags, state, ctrl):
     return lifted
 
 
-@njit(cache=True)
+@kernel
 def label_difference(state, ctrl, fd_state, fd_last, fd_estimate, fd_params, fresh):
     """The residual's label: the finite difference of the estimated twist
     (:meth:`~resadapt.learning.accel.FiniteDifferenceAccel.update` on its ``kernel_arrays``;
@@ -241,7 +241,7 @@ def label_difference(state, ctrl, fd_state, fd_last, fd_estimate, fd_params, fre
     return have
 
 
-@njit(cache=True)
+@kernel
 def plan_step(t, gait_times, gait_flags, state, ctrl, qpos, qvel, kin, fd_state, fd_last,
               fd_estimate, fd_params, fresh):
     """The step up to the residual's update in one call: the exact state from the simulator's
@@ -258,7 +258,7 @@ def plan_step(t, gait_times, gait_flags, state, ctrl, qpos, qvel, kin, fd_state,
     return flags
 
 
-@njit(cache=True)
+@kernel
 def legs_at(gait_times, gait_flags, state, ctrl, qp, kin, act, out_ctrl):
     """:func:`leg_torques` on the buffers of the gait, the state, the controller and the stance
     QP (its forces and grasp map); then, given a robot's actuation buffer ``act`` (empty:
@@ -291,14 +291,14 @@ def legs_at(gait_times, gait_flags, state, ctrl, qp, kin, act, out_ctrl):
  T_N_ROWS, T_BU, T_BL, T_MODEL_A, T_MODEL_B, T_DAQP, T_SIZE) = offsets(*(1,) * 32, D_SIZE)
 
 
-@njit(cache=True)
+@kernel
 def _gait_at(table):
     """The gait's (times, flags) from the step's table."""
     return (f64_array(table[T_GAIT_TIMES], table[T_N_GAIT_TIMES]),
             bool_matrix(table[T_GAIT_FLAGS], 3, table[T_N_LEGS]))
 
 
-@njit(cache=True)
+@kernel
 def plan_step_at(t, table, fresh):
     """:func:`plan_step` on the arrays of the step's table (``T_*``)."""
     times, flags = _gait_at(table)
@@ -313,7 +313,7 @@ def plan_step_at(t, table, fresh):
                      f64_array(table[T_FD_PARAMS], table[T_N_FD_PARAMS]), fresh)
 
 
-@njit(cache=True)
+@kernel
 def solve_and_drive_at(table):
     """The step after the residual's update in one call, on the arrays of the step's table
     (``T_*``): the stance QP of the model at ``T_MODEL_A``, ``T_MODEL_B`` built and solved
@@ -352,9 +352,9 @@ def solve_and_drive_at(table):
 K_NOMINAL, K_FULL, K_LINEAR, K_SPLIT = 0, 1, 2, 3
 # The compiled updates the whole step makes, for the shapes of the A1's residuals (checked by
 # identity when it binds: ``ResidualStep.compiled_update()``,
-# ``SplitResidualStep.compiled_update()``). Module globals rather than closure cells, so that
-# the whole step caches on disk: numba keys a closure's cache on its cells, and a kernel object
-# pickles with a per-process id, which would compile the step again in every process.
+# ``SplitResidualStep.compiled_update()``). Module globals, so that the whole step caches on
+# disk (a kernel reached through a closure cell would key the cache on that cell, and a kernel
+# object pickles with a per-process id: the step would compile again in every process).
 RESIDUAL_FULL = update_kernel(6, 6, 6)
 RESIDUAL_LINEAR = update_kernel(6, 6, 3)
 ROLL_SPLIT_UPDATE = split_kernel(6, 6, (len(FIVE_ROWS), 1), row_orders((FIVE_ROWS, (ROLL,)), 6))
@@ -375,163 +375,144 @@ STAMPED_PHASES = ("estimation", "gait", "nominal_model", "learner", "qp_build", 
 N_STAMPS = len(STAMPED_PHASES) + 1
 
 
-def _whole_step_kernels(fingerprint: int):
-    """The whole-step kernels, compiled with ``fingerprint`` (the checksum of the sources they
-    compile in) as a closure cell: numba's disk cache keys a closure on its cells
-    (:mod:`resadapt._compiled`), and checks only this file's time stamp otherwise."""
+@kernel
+def _holds_sample(table):
+    """Every group of the residual holds a sample (from its second update on): the whole
+    step then forms its update's event itself (a hold every step since)."""
+    kind = table[W_KIND]
+    if kind == K_NOMINAL:
+        return True
+    if f64_array(table[W_WS0], table[W_N_WS0])[P_HAVE_HELD] == 0.0:
+        return False
+    return kind != K_SPLIT or f64_array(table[W_WS1], table[W_N_WS1])[P_HAVE_HELD] != 0.0
 
-    def holds(table):
-        """:func:`_holds_sample`: every group of the residual holds a sample (from its
-        second update on): the step then forms its update's event itself (a hold every step
-        since)."""
-        _ = fingerprint
-        kind = table[W_KIND]
-        if kind == K_NOMINAL:
-            return True
-        if f64_array(table[W_WS0], table[W_N_WS0])[P_HAVE_HELD] == 0.0:
-            return False
-        return kind != K_SPLIT or f64_array(table[W_WS1], table[W_N_WS1])[P_HAVE_HELD] != 0.0
 
-    def whole(t, table, fresh):
-        """:func:`whole_step_at`: the A1's whole control step in one call, on the whole
-        step's table (``T_*``, then ``W_*``): :func:`plan_step_at` (the exact state, gait,
-        nominal model, desired accelerations, the label's difference), then (no leg lifting
-        off) :func:`rest_step_at`. Returns its ``W_*`` answer; 0 (nothing done) while the
-        residual holds no sample yet (its first two updates: ``begin_update`` knows whether a
-        hold came before)."""
-        _ = fingerprint
-        if not _holds_sample(table):
-            return 0
-        stamps = table[W_STAMPS]
-        _stamp(stamps, 0)
-        state = f64_array(table[T_STATE], ST_SIZE)
-        ctrl = f64_array(table[T_CTRL], C_SIZE)
-        n_qpos = table[T_N_QPOS]
-        if n_qpos:
-            exact_state(f64_array(table[T_QPOS], n_qpos),
-                        f64_array(table[T_QVEL], table[T_N_QVEL]),
-                        f64_matrix(table[T_READ_KIN], 4, N_KIN), state)
-        n_fd = table[T_N_FD]
-        code = W_HAVE if label_difference(
-            state, ctrl, f64_array(table[T_FD_STATE], table[T_N_FD_STATE]),
-            f64_array(table[T_FD_LAST], n_fd), f64_array(table[T_FD_ESTIMATE], n_fd),
-            f64_array(table[T_FD_PARAMS], table[T_N_FD_PARAMS]), fresh) else 0
-        _stamp(stamps, 1)
-        times, flags = _gait_at(table)
-        lifted = schedule(t, times, flags)
-        _stamp(stamps, 2)
-        nominal_terms(state, ctrl)
-        _stamp(stamps, 3)
-        if lifted:
-            for i in range(4, N_STAMPS):  # the rest of the step in rest_step_at's call
-                _copy_stamp(stamps, i)
-            return code | W_LATCH
-        return rest_step_at(table, code, fresh)
+@kernel
+def whole_step_at(t, table, fresh):
+    """The A1's whole control step in one call, on the whole step's table (``T_*``, then
+    ``W_*``): what :func:`plan_step_at` does (the exact state and the label's difference,
+    the gait, the nominal model and desired accelerations), then (no leg lifting off)
+    :func:`rest_step_at`. Returns its ``W_*`` answer; 0 (nothing done) while the residual
+    holds no sample yet (its first two updates: ``begin_update`` knows whether a hold came
+    before). Keyed on every source it compiles in (:mod:`._jit`)."""
+    if not _holds_sample(table):
+        return 0
+    stamps = table[W_STAMPS]
+    stamp(stamps, 0)
+    state = f64_array(table[T_STATE], ST_SIZE)
+    ctrl = f64_array(table[T_CTRL], C_SIZE)
+    n_qpos = table[T_N_QPOS]
+    if n_qpos:
+        exact_state(f64_array(table[T_QPOS], n_qpos),
+                    f64_array(table[T_QVEL], table[T_N_QVEL]),
+                    f64_matrix(table[T_READ_KIN], 4, N_KIN), state)
+    n_fd = table[T_N_FD]
+    code = W_HAVE if label_difference(
+        state, ctrl, f64_array(table[T_FD_STATE], table[T_N_FD_STATE]),
+        f64_array(table[T_FD_LAST], n_fd), f64_array(table[T_FD_ESTIMATE], n_fd),
+        f64_array(table[T_FD_PARAMS], table[T_N_FD_PARAMS]), fresh) else 0
+    stamp(stamps, 1)
+    times, flags = _gait_at(table)
+    lifted = schedule(t, times, flags)
+    stamp(stamps, 2)
+    nominal_terms(state, ctrl)
+    stamp(stamps, 3)
+    if lifted:
+        for i in range(4, N_STAMPS):  # the rest of the step in rest_step_at's call
+            _copy_stamp(stamps, i)
+        return code | W_LATCH
+    return rest_step_at(table, code, fresh)
 
-    def rest(table, code, fresh):
-        """:func:`rest_step_at`: the step after its plan. The residual's update (W_KIND's
-        kernel on the nominal model, labelled with the difference's estimate; the event formed
-        as ``begin_update`` forms it after a hold: fresh reading, usable, an estimate if
-        ``code`` has W_HAVE), the stance QP of the corrected model (T_MODEL_A, T_MODEL_B: the
-        residual's a, b) built and solved with DAQP; when DAQP's solution is accepted
-        (``InPlaceQP.record_direct``'s test), the legs and motors on it (:func:`legs_at`) and
-        the wrench G f held by every group (``ResidualStep.hold``). The solve's outcome goes
-        to the QP's buffer (``Q_OUTCOME_PENDING``: ``StanceForceQP.result`` records it when
-        read)."""
-        _ = fingerprint
-        stamps = table[W_STAMPS]
-        if code & W_LATCH:  # a call of its own, after the latch: the plan's phases are empty
-            _stamp(stamps, 0)
-            for i in range(1, 4):
-                _copy_stamp(stamps, i)
-        ctrl = f64_array(table[T_CTRL], C_SIZE)
-        kind = table[W_KIND]
-        if kind != K_NOMINAL:
-            event = EV_HELD + EV_USABLE
-            if fresh:
-                event += EV_FRESH
-            if code & W_HAVE:
-                event += EV_HAVE_YDD
-            ydd = f64_array(table[T_FD_ESTIMATE], 6)
-            a_bar = ctrl[C_A_BAR:C_A_BAR + 36].reshape((6, 6))
-            b_bar = ctrl[C_B_BAR:C_B_BAR + 6]
-            ws0 = f64_array(table[W_WS0], table[W_N_WS0])
-            f0 = f64_array(table[W_F0], table[W_N_F0])
-            s0 = i64_array(table[W_S0], table[W_N_S0])
-            ws0[P_EVENT] = event
-            if kind == K_SPLIT:
-                ws1 = f64_array(table[W_WS1], table[W_N_WS1])
-                ws1[P_EVENT] = event
-                ROLL_SPLIT_UPDATE(ydd, a_bar, b_bar, (ws0, ws1),
-                                  (f0, f64_array(table[W_F1], table[W_N_F1])),
-                                  (s0, i64_array(table[W_S1], table[W_N_S1])),
-                                  f64_array(table[W_SW], table[W_N_SW]))
-            elif kind == K_FULL:
-                RESIDUAL_FULL(ydd, a_bar, b_bar, ws0, f0, s0)
-            else:
-                RESIDUAL_LINEAR(ydd, a_bar, b_bar, ws0, f0, s0)
-        _stamp(stamps, 4)
-        times, flags = _gait_at(table)
-        state = f64_array(table[T_STATE], ST_SIZE)
-        qbuf = f64_array(table[T_QP], Q_SIZE)
-        n_rows = table[T_N_ROWS]
-        n_bounds = 12 + n_rows
-        fill_stance_qp_at(f64_matrix(table[T_MODEL_A], 6, 6), f64_array(table[T_MODEL_B], 6),
-                          state, flags[F_STANCE], ctrl[C_PDD_DES:C_PDD_DES + 6], qbuf,
-                          f64_matrix(table[T_H], 12, 12), f64_array(table[T_G], 12),
-                          f64_matrix(table[T_A], n_rows, 12), f64_array(table[T_BU], n_bounds),
-                          f64_array(table[T_BL], n_bounds))
-        _stamp(stamps, 5)
-        exitflag, iterations, finite = daqp_call_table(table[T_DAQP:T_DAQP + D_SIZE])
-        _stamp(stamps, 6)
-        qbuf[Q_OUTCOME_PENDING] = 1.0
-        qbuf[Q_EXITFLAG] = exitflag
-        qbuf[Q_ITERATIONS] = iterations
-        qbuf[Q_FINITE] = 1.0 if finite else 0.0
-        qbuf[Q_SOLVE_S] = np.nan
-        if stamps != 0:
-            qbuf[Q_SOLVE_S] = (i64_array(stamps, N_STAMPS)[6]
-                               - i64_array(stamps, N_STAMPS)[5]) * 1e-9
-        if not (finite and (exitflag == 1 or exitflag == 2)):
-            _copy_stamp(stamps, 7)  # the caller makes the fallback's legs
-            return code | W_DONE
-        legs_at(times, flags, state, ctrl, qbuf, f64_matrix(table[T_KIN], 4, N_KIN),
-                f64_array(table[T_ACT], table[T_N_ACT]),
-                f64_array(table[T_OUT_CTRL], table[T_N_OUT_CTRL]))
-        if kind != K_NOMINAL:
-            wrench = ctrl[C_WRENCH:C_WRENCH + 6]
-            u0 = f64_array(table[W_U0], 6)
+
+@kernel
+def rest_step_at(table, code, fresh):
+    """The step after its plan. The residual's update (W_KIND's
+    kernel on the nominal model, labelled with the difference's estimate; the event formed
+    as ``begin_update`` forms it after a hold: fresh reading, usable, an estimate if
+    ``code`` has W_HAVE), the stance QP of the corrected model (T_MODEL_A, T_MODEL_B: the
+    residual's a, b) built and solved with DAQP; when DAQP's solution is accepted
+    (``InPlaceQP.record_direct``'s test), the legs and motors on it (:func:`legs_at`) and
+    the wrench G f held by every group (``ResidualStep.hold``). The solve's outcome goes
+    to the QP's buffer (``Q_OUTCOME_PENDING``: ``StanceForceQP.result`` records it when
+    read)."""
+    stamps = table[W_STAMPS]
+    if code & W_LATCH:  # a call of its own, after the latch: the plan's phases are empty
+        stamp(stamps, 0)
+        for i in range(1, 4):
+            _copy_stamp(stamps, i)
+    ctrl = f64_array(table[T_CTRL], C_SIZE)
+    kind = table[W_KIND]
+    if kind != K_NOMINAL:
+        event = EV_HELD + EV_USABLE
+        if fresh:
+            event += EV_FRESH
+        if code & W_HAVE:
+            event += EV_HAVE_YDD
+        ydd = f64_array(table[T_FD_ESTIMATE], 6)
+        a_bar = ctrl[C_A_BAR:C_A_BAR + 36].reshape((6, 6))
+        b_bar = ctrl[C_B_BAR:C_B_BAR + 6]
+        ws0 = f64_array(table[W_WS0], table[W_N_WS0])
+        f0 = f64_array(table[W_F0], table[W_N_F0])
+        s0 = i64_array(table[W_S0], table[W_N_S0])
+        ws0[P_EVENT] = event
+        if kind == K_SPLIT:
+            ws1 = f64_array(table[W_WS1], table[W_N_WS1])
+            ws1[P_EVENT] = event
+            ROLL_SPLIT_UPDATE(ydd, a_bar, b_bar, (ws0, ws1),
+                              (f0, f64_array(table[W_F1], table[W_N_F1])),
+                              (s0, i64_array(table[W_S1], table[W_N_S1])),
+                              f64_array(table[W_SW], table[W_N_SW]))
+        elif kind == K_FULL:
+            RESIDUAL_FULL(ydd, a_bar, b_bar, ws0, f0, s0)
+        else:
+            RESIDUAL_LINEAR(ydd, a_bar, b_bar, ws0, f0, s0)
+    stamp(stamps, 4)
+    times, flags = _gait_at(table)
+    state = f64_array(table[T_STATE], ST_SIZE)
+    qbuf = f64_array(table[T_QP], Q_SIZE)
+    n_rows = table[T_N_ROWS]
+    n_bounds = 12 + n_rows
+    fill_stance_qp_at(f64_matrix(table[T_MODEL_A], 6, 6), f64_array(table[T_MODEL_B], 6),
+                      state, flags[F_STANCE], ctrl[C_PDD_DES:C_PDD_DES + 6], qbuf,
+                      f64_matrix(table[T_H], 12, 12), f64_array(table[T_G], 12),
+                      f64_matrix(table[T_A], n_rows, 12), f64_array(table[T_BU], n_bounds),
+                      f64_array(table[T_BL], n_bounds))
+    stamp(stamps, 5)
+    exitflag, iterations, finite = daqp_call_table(table[T_DAQP:T_DAQP + D_SIZE])
+    stamp(stamps, 6)
+    qbuf[Q_OUTCOME_PENDING] = 1.0
+    qbuf[Q_EXITFLAG] = exitflag
+    qbuf[Q_ITERATIONS] = iterations
+    qbuf[Q_FINITE] = 1.0 if finite else 0.0
+    qbuf[Q_SOLVE_S] = np.nan
+    if stamps != 0:
+        qbuf[Q_SOLVE_S] = (i64_array(stamps, N_STAMPS)[6]
+                           - i64_array(stamps, N_STAMPS)[5]) * 1e-9
+    if not (finite and (exitflag == 1 or exitflag == 2)):
+        _copy_stamp(stamps, 7)  # the caller makes the fallback's legs
+        return code | W_DONE
+    legs_at(times, flags, state, ctrl, qbuf, f64_matrix(table[T_KIN], 4, N_KIN),
+            f64_array(table[T_ACT], table[T_N_ACT]),
+            f64_array(table[T_OUT_CTRL], table[T_N_OUT_CTRL]))
+    if kind != K_NOMINAL:
+        wrench = ctrl[C_WRENCH:C_WRENCH + 6]
+        u0 = f64_array(table[W_U0], 6)
+        for k in range(6):
+            u0[k] = wrench[k]
+        if kind == K_SPLIT:
+            u1 = f64_array(table[W_U1], 6)
             for k in range(6):
-                u0[k] = wrench[k]
-            if kind == K_SPLIT:
-                u1 = f64_array(table[W_U1], 6)
-                for k in range(6):
-                    u1[k] = wrench[k]
-        _stamp(stamps, 7)
-        return code | W_DONE | W_ACCEPTED
-
-    def stamp(address, i):
-        """The clock into entry ``i`` of the stamps at ``address`` (0: not profiling, no clock
-        call)."""
-        _ = fingerprint
-        if address != 0:
-            i64_array(address, N_STAMPS)[i] = clock_ns()
-
-    def copy_stamp(address, i):
-        """Entry ``i`` of the stamps = entry ``i - 1``: an empty phase."""
-        _ = fingerprint
-        if address != 0:
-            stamps = i64_array(address, N_STAMPS)
-            stamps[i] = stamps[i - 1]
-
-    # (the kernels call each other by their module-global names: a local name would be a
-    # closure cell holding a function)
-    return tuple(njit(cache=True)(f) for f in (holds, whole, rest, stamp, copy_stamp))
+                u1[k] = wrench[k]
+    stamp(stamps, 7)
+    return code | W_DONE | W_ACCEPTED
 
 
-_holds_sample, whole_step_at, rest_step_at, _stamp, _copy_stamp = _whole_step_kernels(
-    sources_checksum("robots/quadruped/*.py", "control/*.py", "learning/*.py",
-                     "sim/mujoco_c.py", "_compiled.py"))
+@kernel
+def _copy_stamp(address, i):
+    """Entry ``i`` of the stamps = entry ``i - 1``: an empty phase."""
+    if address != 0:
+        stamps = i64_array(address, N_STAMPS)
+        stamps[i] = stamps[i - 1]
 
 
 class _NoStep:

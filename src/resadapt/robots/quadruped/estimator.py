@@ -25,11 +25,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from resadapt.errors import ConfigError
 from resadapt.learning.step import MovingAverage
 
+from ._jit import kernel
 from .body import QuadrupedBody
 from .config import ESTIMATOR_ACCEL_NOISE, ESTIMATOR_ODOMETRY_NOISE
 from .constants import IJOINT_POS, IJOINT_VEL, IOMEGA, IQUAT, IZ, N_JOINTS
@@ -52,7 +52,7 @@ JOINT_VELOCITY_NOISE = 0.1  # [rad/s]
                                                  1, 1)
 
 
-@njit(cache=True)
+@kernel
 def state_views(buf):
     """The arrays of a :class:`BaseState` from its buffer: (rot, heading_from_body,
     omega_body, twist_world, q, qd, foot_body, foot_world, jac, accel_world)."""
@@ -68,7 +68,7 @@ def state_views(buf):
             buf[ST_ACCEL:ST_ACCEL + 6])
 
 
-@njit(cache=True)
+@kernel
 def quat_to_rot(q, out):
     """Rotation matrix (world from body) of the unit quaternion (w, x, y, z)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -85,7 +85,7 @@ def quat_to_rot(q, out):
     out[2, 2] = 1 - 2 * (x * x + y * y)
 
 
-@njit(cache=True)
+@kernel
 def _kinematic_state(quat, omega_body, q, kin, rot, omega_world, foot_body, jac, foot_world,
                      heading):
     """Rotation, world angular velocity, foot kinematics, heading-from-body rotation."""
@@ -108,7 +108,7 @@ def _kinematic_state(quat, omega_body, q, kin, rot, omega_world, foot_body, jac,
     return yaw
 
 
-@njit(cache=True)
+@kernel
 def _leg_odometry(contact, rot, jac, q, qd, omega_body, foot_body, foot_radius, out_v):
     """Mean over stance legs of the trunk velocity that leg implies; returns the legs used.
 
@@ -155,7 +155,7 @@ def _leg_odometry(contact, rot, jac, q, qd, omega_body, foot_body, foot_radius, 
     return n
 
 
-@njit(cache=True)
+@kernel
 def _exact_state(qpos, qvel, kin, q, qd, omega_body, twist, rot, foot_body, jac, foot_world,
                  heading):
     """The simulator's state, read exactly: joints, trunk twist, kinematics (``kin``, the
@@ -170,7 +170,7 @@ def _exact_state(qpos, qvel, kin, q, qd, omega_body, twist, rot, foot_body, jac,
                             foot_body, jac, foot_world, heading)
 
 
-@njit(cache=True)
+@kernel
 def exact_state(qpos, qvel, kin, buf):
     """:func:`_exact_state` into a :class:`BaseState` buffer, with yaw and height."""
     rot, heading, omega_body, twist, q, qd, foot_body, foot_world, jac, _ = state_views(buf)
@@ -187,7 +187,7 @@ KF_P, KF_ACCEL_VAR, KF_ODO_VAR, KF_DT, KF_GRAVITY, KF_HEIGHT, KF_HAVE_HEIGHT, KF
     KF_FOOT_RADIUS, KF_COMPLIANCE, KF_SENSOR_LAG, KF_SIZE = range(12)
 
 
-@njit(cache=True)
+@kernel
 def _kalman_state(qpos, qvel, sensordata, acc_adr, gyro_adr, kin, noise, contact, forces, q,
                   qd, omega_body, twist, rot, foot_body, jac, foot_world, heading, quat, kf,
                   filter_v, imu_offset, imu_rot, prev_gyro, prev_acc, accel):
@@ -309,7 +309,7 @@ def _kalman_state(qpos, qvel, sensordata, acc_adr, gyro_adr, kin, noise, contact
                                                             1)
 
 
-@njit(cache=True)
+@kernel
 def kalman_state(qpos, qvel, sensordata, kin, noise, contact, forces, buf, kbuf):
     """:func:`_kalman_state` between a :class:`BaseState` buffer and the estimator's
     (``KB_*``): scales the standard normals ``noise`` by the noise scale first, and sets yaw,

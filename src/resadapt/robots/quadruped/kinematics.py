@@ -18,12 +18,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ._jit import kernel
 from .body import K_CALF, K_HIP, K_KNEE, K_LATERAL, K_THIGH, QuadrupedBody
 
 
-@njit(cache=True)
+@kernel
 def _leg_fk_jac(q1, q2, q3, leg, kin, out_p, out_j):
     """Foot position (3,) and Jacobian (3, 3) of one leg into ``out_p`` / ``out_j``."""
     l0, l1, l2 = kin[leg, K_LATERAL], kin[leg, K_THIGH], kin[leg, K_CALF]
@@ -51,7 +51,7 @@ def _leg_fk_jac(q1, q2, q3, leg, kin, out_p, out_j):
     out_j[2, 2] = c1 * dz3
 
 
-@njit(cache=True)
+@kernel
 def legs_fk_jac(q, kin, out_p, out_j):
     """All four legs: ``q`` (12,) -> foot positions (4, 3) and Jacobians (4, 3, 3), trunk frame."""
     for leg in range(4):
@@ -59,7 +59,7 @@ def legs_fk_jac(q, kin, out_p, out_j):
                     out_j[leg])
 
 
-@njit(cache=True)
+@kernel
 def leg_ik(p, leg, kin, out_q):
     """Joint angles (3,) putting the foot of ``leg`` at trunk-frame ``p``; knee bent backwards.
 

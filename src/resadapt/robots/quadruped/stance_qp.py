@@ -32,7 +32,6 @@ import time
 
 import daqp
 import numpy as np
-from numba import njit
 
 from resadapt.control.qp import (
     InPlaceQP,
@@ -43,13 +42,14 @@ from resadapt.control.qp import (
 )
 from resadapt.errors import ConfigError, ShapeError
 
+from ._jit import kernel
 from .estimator import state_views
 from .packed import offsets
 
 _INF = np.inf  # an absent bound
 
 
-@njit(cache=True)
+@kernel
 def fill_grasp_map(r_world, out_g):
     """G (6, 12): net force and moment about the trunk origin of the four foot forces."""
     for leg in range(4):
@@ -69,7 +69,7 @@ def fill_grasp_map(r_world, out_g):
         out_g[5, c + 2] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def fill_qp(a, b, g_map, contact, pdd_des, q_weight, r_weight, fz_min, fz_max, out_m, out_h,
             out_g, out_bu, out_bl):
     """Cost and bounds of the stance QP (constraint matrix is constant, see ``friction_rows``)."""
@@ -108,7 +108,7 @@ def fill_qp(a, b, g_map, contact, pdd_des, q_weight, r_weight, fz_min, fz_max, o
         out_bl[12 + row] = -_INF
 
 
-@njit(cache=True)
+@kernel
 def fill_torque_rows(jac, rot, contact, torque_limit, out_a, out_bu, out_bl, first_row,
                      first_bound):
     """Rows ``J_i' R'`` (leg i's joint torques per unit foot force) and their +-limit bounds
@@ -134,7 +134,7 @@ def fill_torque_rows(jac, rot, contact, torque_limit, out_a, out_bu, out_bl, fir
                 out_bl[first_bound + 3 * leg + j] = -_INF
 
 
-@njit(cache=True)
+@kernel
 def fill_stance_qp(a, b, r_world, contact, pdd_des, jac, rot, q_weight, r_weight, fz_min,
                    fz_max, torque_limit, limits_torque, out_g_map, out_m, out_h, out_g, out_a,
                    out_bu, out_bl):
@@ -157,7 +157,7 @@ def fill_stance_qp(a, b, r_world, contact, pdd_des, jac, rot, q_weight, r_weight
  Q_SIZE) = offsets(72, 72, 12, 6, 12, 1, 1, 1, 1, 1, 1, 1, 1, 1)
 
 
-@njit(cache=True)
+@kernel
 def fill_stance_qp_at(a, b, state, contact, pdd_des, qbuf, out_h, out_g, out_a, out_bu, out_bl):
     """:func:`fill_stance_qp` at a :class:`~.estimator.BaseState` buffer ``state`` (foot
     vectors, Jacobians, rotation) with the settings and outputs of the QP's buffer ``qbuf``."""
@@ -169,7 +169,7 @@ def fill_stance_qp_at(a, b, state, contact, pdd_des, qbuf, out_h, out_g, out_a, 
                    out_g, out_a, out_bu, out_bl)
 
 
-@njit(cache=True)
+@kernel
 def fill_and_solve_at(a, b, state, contact, pdd_des, qbuf, out_h, out_g, out_a, out_bu, out_bl,
                       addresses, result_words, x):
     """:func:`fill_stance_qp_at`, then DAQP on the QP just built

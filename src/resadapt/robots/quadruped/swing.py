@@ -21,13 +21,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ._jit import kernel
 from .body import K_HIP, K_LATERAL
 from .kinematics import leg_ik
 
 
-@njit(cache=True)
+@kernel
 def _parabola(s, y0, ymid, y1):
     """The parabola through (0, y0), (1/2, ymid), (1, y1), evaluated at s."""
     a = 2.0 * (y0 - 2.0 * ymid + y1)
@@ -35,7 +35,7 @@ def _parabola(s, y0, ymid, y1):
     return a * s * s + b * s + y0
 
 
-@njit(cache=True)
+@kernel
 def swing_point(phase, start, end, height, out):
     """Foot position along the swing trajectory at ``phase`` in [0, 1]."""
     if phase <= 0.5:
@@ -67,7 +67,7 @@ def swing_settings(stance_s, raibert_gain, target_z, swing_height, v_cmd, wz_cmd
     return out
 
 
-@njit(cache=True)
+@kernel
 def swing_leg_torques(leg, phase, start_h, vh_x, vh_y, wz, settings, kin, heading, q, qd,
                       out_tau, out_q_des):
     """Joint PD torques of swing leg ``leg`` toward its trajectory point at ``phase``.

@@ -21,18 +21,18 @@ A trace cap on P stops it from growing without bound in directions the gait does
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from resadapt.control.adaptive.rigid_body import rigid_body_model, rigid_body_regressor
 from resadapt.learning.step import MovingAverage
 
+from .._jit import kernel
 from ..constants import GRAVITY, NOMINAL_INERTIA_BODY, NOMINAL_MASS_KG
 from .settings import IdentificationConfig
 
 _GRAVITY_WORLD = np.array([0.0, 0.0, -GRAVITY])
 
 
-@njit(cache=True)
+@kernel
 def weighted_rls_update(y_rows, target, row_weight, forgetting, trace_cap, theta, p, pphi):
     """One vector sample as sequential scalar updates (row r scaled by ``row_weight[r]``): P
     stays symmetric and no matrix is inverted; the forgetting ``forgetting`` is spread over
@@ -63,7 +63,7 @@ def weighted_rls_update(y_rows, target, row_weight, forgetting, trace_cap, theta
                     p[i, j] /= lam
 
 
-@njit(cache=True)
+@kernel
 def inertia_about_com(pi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     """(m, c, I_c) of pi = (m, m c, I_O entries xx, yy, zz, xy, xz, yz), body frame."""
     m = pi[0]
@@ -73,7 +73,7 @@ def inertia_about_com(pi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     return m, c, i_o - m * ((c @ c) * np.eye(3) - np.outer(c, c))
 
 
-@njit(cache=True)
+@kernel
 def projected_parameters(pi, min_mass, max_com, s, s_inv, min_ratio):
     """(m, c, I_c) of ``pi`` projected onto physical values: m >= ``min_mass``, |c| <=
     ``max_com``, I_c >= ``min_ratio`` I_nominal in the Loewner order (S = I_nominal^(-1/2):
