@@ -91,6 +91,11 @@ def _lockstep(whole, two, steps, on_step=None):
     ("residual", {"delay.sensor": "0.002", "delay.actuation": "0.002",
                   "delay.match_input": "true"}, False),
     ("l1", {"payload.mass": "6"}, False),
+    # the roll row's own floor and innovation test: in the split's workspace, the same call
+    ("residual", {"payload.mass": "12", "roll_min_gain": "0.3", "roll_gate": "3"}, True),
+    # learners whose update is not one compiled call: the two-call step
+    ("residual", {"payload.mass": "6", "learner.backend": "numpy"}, False),
+    ("residual", {"payload.mass": "6", "learner.method": "rls"}, False),
 ])
 def test_whole_step_equals_the_two_call_step(controller, overrides, whole_path):
     whole, two = _robot(overrides, controller), _robot(overrides, controller)

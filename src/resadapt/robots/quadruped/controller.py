@@ -426,15 +426,15 @@ def whole_step_at(t, table, fresh):
 
 @kernel
 def rest_step_at(table, code, fresh):
-    """The step after its plan. The residual's update (W_KIND's
-    kernel on the nominal model, labelled with the difference's estimate; the event formed
-    as ``begin_update`` forms it after a hold: fresh reading, usable, an estimate if
-    ``code`` has W_HAVE), the stance QP of the corrected model (T_MODEL_A, T_MODEL_B: the
-    residual's a, b) built and solved with DAQP; when DAQP's solution is accepted
-    (``InPlaceQP.record_direct``'s test), the legs and motors on it (:func:`legs_at`) and
-    the wrench G f held by every group (``ResidualStep.hold``). The solve's outcome goes
-    to the QP's buffer (``Q_OUTCOME_PENDING``: ``StanceForceQP.result`` records it when
-    read)."""
+    """The step after its plan. The residual's update (W_KIND's kernel on the nominal model,
+    labelled with the difference's estimate; the event formed as ``begin_update`` forms it
+    after a hold: fresh reading, usable, an estimate if ``code`` has W_HAVE; the shapes were
+    checked when the table was made), the stance QP of the corrected model (T_MODEL_A,
+    T_MODEL_B: the residual's a, b) built and solved with DAQP; when DAQP's solution is
+    accepted (``InPlaceQP.record_direct``'s test), the legs and motors on it
+    (:func:`legs_at`) and the wrench G f held by every group (``ResidualStep.hold``). The
+    solve's outcome goes to the QP's buffer (``Q_OUTCOME_PENDING``: ``StanceForceQP.result``
+    records it when read; its solve time is DAQP's call as stamped, NaN unprofiled)."""
     stamps = table[W_STAMPS]
     if code & W_LATCH:  # a call of its own, after the latch: the plan's phases are empty
         stamp(stamps, 0)
