@@ -147,3 +147,52 @@ def test_pickle_round_trip_and_views():
     w_view, b_view = learner.parameter_views()
     np.testing.assert_array_equal(w_view.transpose(2, 0, 1), learner.weight)
     np.testing.assert_array_equal(b_view.T, learner.bias)
+
+
+def test_parallel_with_fewer_threads_equals_serial():
+    """The parallel kernel runs one share of the chunks per possible thread; with fewer
+    threads allowed (numba.set_num_threads) a thread runs several shares, same results."""
+    from numba import config, get_num_threads, set_num_threads
+
+    rng = np.random.default_rng(7)
+    n, m, d = 200, 2, 2
+    u, y = robots_stream(rng, 25, n, m, d, nan_rate=0.05)
+    a = BatchedSlidingWindowRidge(n, m, d, window=8, parallel=True)
+    b = BatchedSlidingWindowRidge(n, m, d, window=8, parallel=False)
+    before = get_num_threads()
+    try:
+        for t in range(25):
+            set_num_threads(1 if t % 2 else config.NUMBA_NUM_THREADS)
+            np.testing.assert_array_equal(a.learn(u[t], y[t]), b.learn(u[t], y[t]))
+    finally:
+        set_num_threads(before)
+    np.testing.assert_array_equal(a.weight, b.weight)
+    np.testing.assert_array_equal(a.bias, b.bias)
+    np.testing.assert_array_equal(a.n_rejected, b.n_rejected)
+
+
+def test_steady_chunks_then_refusals_equal_separate_learners():
+    """Full chunks whose every robot accepts (the select-free slide) through a periodic
+    rebuild, then steps where a few robots of a chunk refuse or are masked out (the general
+    slide), then steady again: bitwise the single learners throughout."""
+    rng = np.random.default_rng(8)
+    n, m, d, k, steps = 32, 6, 6, 10, 70
+    u, y = robots_stream(rng, steps, n, m, d)
+    u[40, 3, 1] = np.nan
+    u[41, 20, 0] = np.inf
+    mask = np.ones((steps, n), bool)
+    mask[45, 5] = False
+    batched = BatchedSlidingWindowRidge(n, m, d, window=k, ridge=0.01, rebuild_every=25)
+    singles = [SlidingWindowRidge(m, d, window=k, ridge=0.01, rebuild_every=25)
+               for _ in range(n)]
+    for t in range(steps):
+        accepted = batched.learn(u[t], y[t], mask=mask[t])
+        expected = [bool(mask[t, r]) and s.learn_one(u[t, r], y[t, r])
+                    for r, s in enumerate(singles)]
+        np.testing.assert_array_equal(accepted, expected)
+        if t in (24, 39, 40, 41, 45, steps - 1):
+            np.testing.assert_array_equal(batched.weight, np.stack([s.weight for s in singles]))
+            np.testing.assert_array_equal(batched.bias, np.stack([s.bias for s in singles]))
+    np.testing.assert_array_equal(batched.n_rebuilds, [s.n_rebuilds for s in singles])
+    np.testing.assert_array_equal(batched.n_rejected, [s.n_rejected for s in singles])
+    np.testing.assert_array_equal(batched.n_samples, [s.n_samples for s in singles])

@@ -13,11 +13,18 @@ condition is a select), one array with constant row offsets. LLVM then vectorize
 (4 lanes per AVX2 instruction) without runtime alias checks. Same IEEE operations per lane,
 no fast-math, no FMA contraction: bitwise what the scalar kernel computes.
 
-A chunk's rows are copied into a per-thread working block, stepped there and copied back: with
-a second array in the same loop LLVM needs runtime alias checks between every pair of rows and
-gives up. Where a robot's path differs from the others' (an exact rebuild of its statistics
-alone, a ring buffer out of step after refused samples) the kernel gathers that lane into the
-single learner's layout and calls the single learner's own compiled functions, so the rare
+A chunk is stepped in a per-thread working block and its state rows are copied back to the
+chunk's block at the end. A loop that writes a second array besides the working block is left
+scalar by LLVM (it would need runtime overlap checks between the arrays); one that only reads
+a second array is vectorized after one such check. So only the counters are copied in: the
+slide reads the statistics (means, scatters, churn) from the chunk's block and writes the
+updated ones to the working block, which the solve then reads. A chunk whose every lane
+accepted its sample into a full window (the usual step) slides in a variant without the
+per-lane selects and with the deviations kept in registers.
+
+Where a robot's path differs from the others' (an exact rebuild of its statistics alone, a ring
+buffer out of step after refused samples) the kernel gathers that lane into the single
+learner's layout and calls the single learner's own compiled functions, so the rare
 paths are the single learner's code itself; the periodic rebuild of robots in step runs in
 lane loops, with the same sums in the same order.
 
@@ -41,6 +48,10 @@ from resadapt import _compiled  # noqa: F401  (locks numba's cache index: see th
 # lanes per chunk: a multiple of the vector width (4 float64 in AVX2); the per-lane scratch of
 # a chunk (about 200 rows) then stays in the 32 KB level-1 cache
 CHUNK = 16
+# generated functions whose parts run in one lane loop, and the working rows that become
+# variables of that loop (values that do not outlive the function)
+_SLIDE_LOCAL = ("DXO", "DXN", "DYO", "DYN", "CREM", "CADD")
+FUSED = {"lanes_slide_steady": (_SLIDE_LOCAL, True)}
 
 
 def tri(i: int, j: int) -> int:
@@ -94,10 +105,10 @@ def per_robot_values(m: int, d: int) -> tuple[int, int]:
 # The kernel's arguments besides the samples: one float64 buffer holding every array of the
 # learner (fewer arguments: numba's call costs about 0.1 us per argument), and the entries of
 # its integer and real settings vectors.
-(I_K, I_MIN_SAMPLES, I_REBUILD_EVERY, I_THREADS, I_WORKERS, I_STATE, I_RING, I_PUBLISHED,
- I_WORK, I_WORK_LEN, I_LEN) = range(11)
+(I_K, I_MIN_SAMPLES, I_REBUILD_EVERY, I_WORKERS, I_STATE, I_RING, I_PUBLISHED,
+ I_WORK, I_WORK_LEN, I_LEN) = range(10)
 F_RIDGE, F_RIDGE_BIAS, F_CHURN, F_RTOL, F_LEN = range(5)
-ARGUMENT_INDICES = ("I_K", "I_MIN_SAMPLES", "I_REBUILD_EVERY", "I_THREADS", "I_WORKERS",
+ARGUMENT_INDICES = ("I_K", "I_MIN_SAMPLES", "I_REBUILD_EVERY", "I_WORKERS",
                     "I_STATE", "I_RING", "I_PUBLISHED", "I_WORK", "I_WORK_LEN",
                     "F_RIDGE", "F_RIDGE_BIAS", "F_CHURN", "F_RTOL")
 
@@ -105,30 +116,61 @@ ARGUMENT_INDICES = ("I_K", "I_MIN_SAMPLES", "I_REBUILD_EVERY", "I_THREADS", "I_W
 # ---- generated straight-line code, one lane ------------------------------------------------
 
 class _Emitter:
-    """Lines of a loop body over ``lane``; ``at(row)`` is that row's element of the lane."""
+    """Lines of a loop body over ``lane``; ``at(row)`` is that row's element of the lane.
 
-    def __init__(self, rows: dict, chunk: int):
-        self.rows, self.chunk, self.lines = rows, chunk, []
+    ``local`` rows are values of one step of one lane that no other function reads: they
+    become variables of the loop (registers) instead of rows of the working block. With
+    ``fuse`` every part of the function runs in one lane loop (a local row lives only within
+    its loop). ``state`` (the state rows' offsets) makes ``old(row)`` read a statistic from
+    the chunk's persistent block ``S`` instead of its copy in the working block.
+    """
+
+    def __init__(self, rows: dict, chunk: int, local=(), fuse: bool = False,
+                 state: dict | None = None):
+        self.rows, self.chunk, self.lines, self.head = rows, chunk, [], []
+        self.local, self.fuse, self.state = set(local), fuse, state
+        self._in_loop = False
 
     def at(self, name: str, i: int = 0) -> str:
+        if name in self.local:
+            return f"l_{name}_{i}"
         return f"T[{(self.rows[name] + i) * self.chunk} + lane]"
+
+    def old(self, name: str, i: int = 0) -> str:
+        """A state value as the step found it: from the block ``S`` when the function is
+        given it (the function then writes that row to the working block only)."""
+        if self.state is not None and name in self.state:
+            return f"S[{(self.state[name] + i) * self.chunk} + lane]"
+        return self.at(name, i)
 
     def __call__(self, line: str) -> None:
         self.lines.append("        " + line)
 
     def loop(self) -> None:
+        if self.fuse and self._in_loop:
+            return
         self.lines.append(f"    for lane in range({self.chunk}):")
+        self._in_loop = True
+
+    def first(self, line: str) -> None:
+        """A line of the function before all its loops (an accumulator's start)."""
+        self.head.append("    " + line)
 
     def outside(self, line: str) -> None:
-        """A line of the function itself, before or after its lane loops."""
+        """A line of the function itself, after its lane loops."""
         self.lines.append("    " + line)
+        self._in_loop = False
+
+    def finish(self) -> list:
+        return self.head + self.lines
 
 
 def _intake(e: _Emitter, m: int, d: int) -> None:
     """Sample sanity, counters and this step's flags (``_kernels.window_step``'s head)."""
     at = e.at
-    e.outside("n_ok = 0")  # integer counts: reductions LLVM vectorizes
-    e.outside("n_solve = 0")
+    e.first("n_ok = 0")  # integer counts: reductions LLVM vectorizes
+    e.first("n_solve = 0")
+    e.first("n_full = 0")
     e.loop()
     e(f"act = {at('ACT')} != 0.0")
     e("ok = act")
@@ -151,7 +193,9 @@ def _intake(e: _Emitter, m: int, d: int) -> None:
     e(f"{at('NF')} = n")
     e(f"{at('NS')} = ns")
     e(f"{at('OK')} = 1.0 if ok else 0.0")
-    e(f"{at('FULL')} = 1.0 if ok & (n == k) else 0.0")
+    e("full = ok & (n == k)")
+    e(f"{at('FULL')} = 1.0 if full else 0.0")
+    e("n_full += 1 if full else 0")
     e(f"{at('DUE')} = 1.0 if ok & (since >= every) else 0.0")
     e("solve = ok & (ns >= min_samples)")
     e(f"{at('SOLVE')} = 1.0 if solve else 0.0")
@@ -161,7 +205,7 @@ def _intake(e: _Emitter, m: int, d: int) -> None:
     e(f"{at('HOLD')} = h")
     e("h1 = h + 1.0 if h + 1.0 < k else 0.0")
     e(f"{at('HEAD')} = h1 if ok else h")
-    e.outside("return n_ok, n_solve")
+    e.outside("return n_ok, n_solve, n_full")
 
 
 def _keep_refused(e: _Emitter, m: int, d: int) -> None:
@@ -174,29 +218,32 @@ def _keep_refused(e: _Emitter, m: int, d: int) -> None:
         e(f"{at('NEW', q)} = {at('NEW', q)} if ok else {at('OLD', q)}")
 
 
-def _means(e: _Emitter, m: int, d: int) -> None:
+def _means(e: _Emitter, m: int, d: int, steady: bool = False) -> None:
     """Window means and churn: remove the old sample (full windows), add the new (accepted).
 
     Where a robot skips a part, its deviations and coefficients are set to 0, which makes the
     scatter update below leave that robot's entries as they are (see ``_scatters``).
+    ``steady``: every lane accepted its sample into a full window (a chunk's usual step), so
+    the flags are the constant True and every select folds away.
     """
     at = e.at
     e.loop()
-    e(f"ok = {at('OK')} != 0.0")
-    e(f"full = {at('FULL')} != 0.0")
+    e("ok = True" if steady else f"ok = {at('OK')} != 0.0")
+    e("full = True" if steady else f"full = {at('FULL')} != 0.0")
     e(f"nf = {at('NF')}")
     e("c_rem = nf / (nf - 1.0)")
     e("i_rem = 1.0 / (nf - 1.0)")
     e("na = nf - 1.0 if full else nf")
     e("c_add = na / (na + 1.0)")
     e("i_add = 1.0 / (na + 1.0)")
-    e(f"chu = {at('CHU')}")
-    e(f"chl = {at('CHL')}")
-    e(f"sll = {at('SLL')}")
+    old = e.old
+    e(f"chu = {old('CHU')}")
+    e(f"chl = {old('CHL')}")
+    e(f"sll = {old('SLL')}")
     for i in range(m):
-        e(f"mu{i} = {at('MU', i)}")
+        e(f"mu{i} = {old('MU', i)}")
     for j in range(d):
-        e(f"nu{j} = {at('NU', j)}")
+        e(f"nu{j} = {old('NU', j)}")
     e(f"{at('CREM')} = c_rem if full else 0.0")
     e(f"{at('CADD')} = c_add if ok else 0.0")
     for flag, c, inv, sign, dx, dy, row in [
@@ -223,7 +270,7 @@ def _means(e: _Emitter, m: int, d: int) -> None:
         e(f"{at('NU', j)} = nu{j}")
 
 
-def _scatters(e: _Emitter, m: int, d: int) -> None:
+def _scatters(e: _Emitter, m: int, d: int, steady: bool = False) -> None:
     """Rank-one removal then addition, per entry, and whether an exact rebuild is due.
 
     A skipped part has zero deviations, so it adds or subtracts +0.0, which leaves an entry
@@ -231,7 +278,7 @@ def _scatters(e: _Emitter, m: int, d: int) -> None:
     x - y, x + y give -0.0 only from a -0.0).
     """
     at = e.at
-    e.outside("n_need = 0")
+    e.first("n_need = 0")
     e.loop()
     e("tr = 0.0")
     for i in range(m):
@@ -239,13 +286,14 @@ def _scatters(e: _Emitter, m: int, d: int) -> None:
         e(f"cxo = {at('CREM')} * {at('DXO', i)}")
         e(f"cxn = {at('CADD')} * {at('DXN', i)}")
         for j in range(i + 1):
-            e(f"c = ({at('C', tri(i, j))} - cxo * {at('DXO', j)}) + cxn * {at('DXN', j)}")
+            e(f"c = ({e.old('C', tri(i, j))} - cxo * {at('DXO', j)}) + cxn * {at('DXN', j)}")
             e(f"{at('C', tri(i, j))} = c")
         e("tr += c")
         for j in range(d):
-            x = at("X", i * d + j)
-            e(f"{x} = ({x} - cxo * {at('DYO', j)}) + cxn * {at('DYN', j)}")
-    e(f"need = ({at('OK')} != 0.0) & (({at('DUE')} != 0.0) | ({at('CHU')} > ratio * tr)"
+            e(f"{at('X', i * d + j)} = ({e.old('X', i * d + j)} - cxo * {at('DYO', j)})"
+              f" + cxn * {at('DYN', j)}")
+    ok = "True" if steady else f"({at('OK')} != 0.0)"
+    e(f"need = {ok} & (({at('DUE')} != 0.0) | ({at('CHU')} > ratio * tr)"
       f" | ({at('CHL')} > ratio * {at('SLL')}))")
     e(f"{at('NEED')} = 1.0 if need else 0.0")
     e("n_need += 1 if need else 0")
@@ -354,17 +402,20 @@ def lane_source(m: int, d: int, bias_ridge: bool, chunk: int) -> str:
     for name, args, parts in [
             ("lanes_intake", "T, u, y, k, min_samples, every", [lambda e: _intake(e, m, d)]),
             ("lanes_keep_refused", "T", [lambda e: _keep_refused(e, m, d)]),
-            ("lanes_slide", "T, ratio", [lambda e: _means(e, m, d),
-                                         lambda e: _scatters(e, m, d)]),
+            ("lanes_slide", "T, S, ratio", [lambda e: _means(e, m, d),
+                                            lambda e: _scatters(e, m, d)]),
+            ("lanes_slide_steady", "T, S, ratio", [lambda e: _means(e, m, d, True),
+                                                   lambda e: _scatters(e, m, d, True)]),
             ("lanes_solve", "T, ridge, lb, rtol", [lambda e: _factor(e, m, bias_ridge),
                                                    lambda e: _substitute(e, m, d, bias_ridge)]),
             ("lanes_rebuild_sums", "T", [lambda e: _rebuild_sums(e, m, d)]),
             ("lanes_rebuild_scatters", "T", [lambda e: _rebuild_scatters(e, m, d)]),
     ]:
-        e = _Emitter(rows, chunk)
+        e = _Emitter(rows, chunk, *FUSED.get(name, ((), False)),
+                     state=state_rows(m, d) if "S" in args.split(", ") else None)
         for part in parts:
             part(e)
-        out.append(f"\n\n@njit(**_OPTS)\ndef {name}({args}):\n" + "\n".join(e.lines) + "\n")
+        out.append(f"\n\n@njit(**_OPTS)\ndef {name}({args}):\n" + "\n".join(e.finish()) + "\n")
     return "".join(out)
 
 
@@ -540,7 +591,10 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
     # one contiguous stretch)
     stride = ((n_robots + CH - 1) // CH) * (M + D) * CH
     ring = buf[ints[I_RING] + c * (M + D) * CH:ints[I_RING] + k * stride]
-    _copy(T, block)
+    # only the counters come in: the slide reads the statistics from the block itself and
+    # writes them to the working block, which goes back whole below
+    counters = T[R_N * CH:S_LEN]
+    _copy(counters, block[R_N * CH:])
     if nr == CH:
         uc = u[r0 * M:(r0 + CH) * M]
         yc = y[r0 * D:(r0 + CH) * D]
@@ -551,12 +605,15 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
             uc[q] = u[r0 * M + q] if q < nr * M else 0.0
         for q in range(CH * D):
             yc[q] = y[r0 * D + q] if q < nr * D else 0.0
-    n_ok, n_solve = lanes_intake(T, uc, yc, float(k), float(min_samples), float(every))
+    n_ok, n_solve, n_full = lanes_intake(T, uc, yc, float(k), float(min_samples), float(every))
     for r in range(nr):
         accepted[r0 + r] = T[R_OK * CH + r] != 0.0
     if n_ok > 0:
         _exchange(T, ring, stride, nr, n_ok)
-        n_need = lanes_slide(T, ratio)
+        if n_full == CH:
+            n_need = lanes_slide_steady(T, block, ratio)
+        else:
+            n_need = lanes_slide(T, block, ratio)
         if n_need == nr and _same_count(T, nr):  # e.g. the periodic rebuild of robots in step
             _rebuild_chunk(T, ring, stride, int(T[R_NS * CH]))
             n_need = 0
@@ -567,7 +624,9 @@ def _chunk(c, u, y, active, accepted, buf, ints, reals, work):
                            rtol)
         if n_solve > 0:
             _publish(T, buf[ints[I_PUBLISHED]:], n_robots, r0, nr, n_solve == nr)
-    _copy(block, T[:S_LEN])
+        _copy(block, T[:S_LEN])
+    else:  # nothing learned: only the refusal counts changed
+        _copy(block[R_N * CH:], counters)
 
 
 @njit(**_OPTS)
@@ -581,11 +640,13 @@ def step_serial(u, y, active, accepted, buf, ints, reals):
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def step_parallel(u, y, active, accepted, buf, ints, reals):
-    """One step of every robot, contiguous shares of the chunks in ``ints[I_THREADS]`` of
-    numba's threads (passed in: ``get_num_threads`` inside would keep numba from caching)."""
+    """One step of every robot in contiguous shares of the chunks, one share per possible
+    thread (``ints[I_WORKERS]``, each with its own scratch): numba's scheduler hands the
+    shares to the threads ``numba.set_num_threads`` allows, several to a thread if fewer,
+    so the thread count needs no query per call (about 1.5 us from Python)."""
     u, y = u.reshape(u.size), y.reshape(y.size)
     n_chunks = (active.shape[0] + CH - 1) // CH
-    workers = max(1, min(ints[I_THREADS], ints[I_WORKERS], n_chunks))
+    workers = max(1, min(ints[I_WORKERS], n_chunks))
     for w in prange(workers):
         o = ints[I_WORK] + w * ints[I_WORK_LEN]
         work = buf[o:o + ints[I_WORK_LEN]]

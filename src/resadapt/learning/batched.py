@@ -99,8 +99,6 @@ class BatchedSlidingWindowRidge:
 
     def _bind(self) -> None:
         """The compiled kernel and the views of the buffer (rebuilt after unpickling)."""
-        from numba import get_num_threads
-
         from resadapt.learning import _kernels_batched as kb
 
         n, m, d, k, ch = self._n, self._m, self._d, self._k, self._chunk
@@ -119,13 +117,10 @@ class BatchedSlidingWindowRidge:
         self._weight = published[:d * m * n].reshape(d, m, n)
         self._bias = published[d * m * n:].reshape(d, n)
         self._views = (read_only(self._weight), read_only(self._bias))
-        self._threads = get_num_threads
         module = kb.batched_kernels(m, d, self._lb > 0.0, ch)
         self._kernel = module.step_parallel if self.parallel else module.step_serial
-        self._i_threads = kb.I_THREADS
 
-    _TRANSIENT = ("_rows", "_state", "_ring", "_weight", "_bias", "_views", "_threads",
-                  "_kernel", "_i_threads")
+    _TRANSIENT = ("_rows", "_state", "_ring", "_weight", "_bias", "_views", "_kernel")
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -156,8 +151,6 @@ class BatchedSlidingWindowRidge:
             u = np.ascontiguousarray(u)
         if not label.flags.c_contiguous:
             label = np.ascontiguousarray(label)
-        if self.parallel:
-            self._ints[self._i_threads] = self._threads()
         self._kernel(u, label, active, self._accepted, self._buf, self._ints, self._reals)
         return self._accepted.copy()
 
