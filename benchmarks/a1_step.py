@@ -4,14 +4,13 @@
 
 Two robots of the same configuration (residual controller, the bench scenario's settings plus
 ``--set``) are stepped alternately, one control step each in turn, so that a busy machine
-slows both alike: one runs the fused step (``TrotController.phase_by_phase = False``: gait,
-nominal model, desired accelerations and the label's finite difference in one compiled call,
-the legs and the motor limits in another), the other the same kernels one call per phase
-(what ``profile=true`` times). Both compute the same numbers bit for bit
-(tests/robots/quadruped/test_quadruped_fused.py). Figures: the median control step [us] of
-each, and the median of the per-step differences, per round; medians over rounds. Prints one
-JSON object. The comparison with an older tree is a separate process each
-(docs/results/speed-a1.md).
+slows both alike: one runs the fused step (``TrotController.phase_by_phase = False``: the
+whole step in one compiled call, ``whole_step_at``, or where that does not apply the two-call
+step), the other the same kernels one call per phase (what ``profile=phases`` times). Both
+compute the same numbers bit for bit (tests/robots/quadruped/test_quadruped_fused.py).
+Figures: the median control step [us] of each, and the median of the per-step differences, per
+round; medians over rounds. Prints one JSON object. The comparison with an older tree is a
+separate process each (docs/results/speed-a1.md).
 """
 
 from __future__ import annotations

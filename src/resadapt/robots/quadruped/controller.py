@@ -838,7 +838,9 @@ class TrotController:
         ``begin_update`` replaced; the QP without DAQP's direct call, or its ``build``,
         ``solve``, ``step_table``, ``record_step`` replaced (a tool recording the solves, a
         test injecting failures). Decided once per state object; :meth:`compute` checks
-        every step, by identity, that nothing it rested on changed, and asks again if so."""
+        every step that nothing it rested on changed (the sizes of the QP's, the in-place
+        QP's and the residual's dicts, where a hook would appear; the residual, its learners,
+        ``daqp.solve`` and ``InPlaceQP.solve`` by identity), and asks again if so."""
         self._whole = self._whole_guard = None
         self._whole_state = state
         if self._phase_by_phase or self.adapter is not None:

@@ -317,7 +317,9 @@ class StanceForceQP(InPlaceQPBuilder):
         """The last solve's result. A solve made inside a controller's compiled step (which
         writes its outcome into the ``Q_OUTCOME_PENDING`` block of ``buf``, and the fallback
         forces itself when it fails) is recorded here, when first read: the step then spends no
-        Python on a result nobody reads."""
+        Python on a result nobody reads. (``in_place.result`` is the same object, brought up
+        to date by this read; a tool that needs every solve's result hooks ``solve``, which
+        takes the controller's two-call step.)"""
         buf = self.buf
         if buf[Q_OUTCOME_PENDING] != 0.0:
             buf[Q_OUTCOME_PENDING] = 0.0
