@@ -90,6 +90,7 @@ def scratch_rows(m: int, d: int) -> dict:
         ("DXO", m), ("DXN", m), ("DYO", d), ("DYN", d),
         ("CREM", 1), ("CADD", 1),              # removal and addition coefficients (0: skip)
         ("G", m * (m + 1) // 2), ("DINV", m),  # Cholesky factor, reciprocal pivots
+        ("TOL", 1),                            # pivot floor
         ("WT", d * m), ("BT", d),              # this step's solution
     ])
     return {**state, **{name: first + off for name, off in rows.items()}}
@@ -327,39 +328,52 @@ def _rebuild_scatters(e: _Emitter, m: int, d: int) -> None:
 
 
 def _factor(e: _Emitter, m: int, bias_ridge: bool) -> None:
-    """Cholesky factor of C + ridge I + c mu mu', as ``_kernels._solve``."""
+    """Cholesky factor of C + ridge I + c mu mu', as ``_kernels._solve``: one lane loop per
+    column of the factor.
+
+    Every entry gets the single learner's operations in its order (row by row there; an entry
+    of column j needs only the columns before j, which each loop reads back from the rows G).
+    One loop over the whole factor carries the chain pivot, square root, division, next pivot
+    (about 300 cycles for m = 6) once per vector of lanes, longer than the core looks ahead;
+    a column's loop is short, so the core runs its iterations (four vectors of lanes) at the
+    same time.
+    """
     at = e.at
-    e.loop()
-    if bias_ridge:
-        e(f"n = {at('NS')}")
-        e("cb = n * lb / (n + lb)")
+
+    def start(i: int, j: int) -> None:  # entry (i, j) of C + c mu mu' (+ ridge on the diagonal)
+        if bias_ridge:
+            e(f"acc = {at('C', tri(i, j))} + cb * {at('MU', i)} * {at('MU', j)}")
+        else:
+            e(f"acc = {at('C', tri(i, j))}")
+        if i == j:
+            e("acc = acc + ridge")
+
+    def head() -> None:
+        e.loop()
+        if bias_ridge:
+            e(f"n = {at('NS')}")
+            e("cb = n * lb / (n + lb)")
+
+    head()
     e("maxdiag = 0.0")
     for i in range(m):
-        if bias_ridge:
-            e(f"cmu = cb * {at('MU', i)}")
-            for j in range(i + 1):
-                e(f"g{i}_{j} = {at('C', tri(i, j))} + cmu * {at('MU', j)}")
-            e(f"g{i}_{i} = g{i}_{i} + ridge")
-        else:
-            # c = 0: adding the +-0.0 products leaves entries that are never -0.0 unchanged
-            for j in range(i):
-                e(f"g{i}_{j} = {at('C', tri(i, j))}")
-            e(f"g{i}_{i} = {at('C', tri(i, i))} + ridge")
-        e(f"maxdiag = g{i}_{i} if g{i}_{i} > maxdiag else maxdiag")
-    e("tol = rtol * maxdiag")
-    for i in range(m):
-        for j in range(i):
-            e(f"acc = g{i}_{j}")
-            for q in range(j):
-                e(f"acc = acc - g{i}_{q} * g{j}_{q}")
-            e(f"g{i}_{j} = acc * dinv{j}")
-            e(f"{at('G', tri(i, j))} = g{i}_{j}")
-        e(f"acc = g{i}_{i}")
-        for q in range(i):
-            e(f"acc = acc - g{i}_{q} * g{i}_{q}")
+        start(i, i)
+        e("maxdiag = acc if acc > maxdiag else maxdiag")
+    e(f"{at('TOL')} = rtol * maxdiag")
+    for j in range(m):
+        head()
+        start(j, j)
+        for q in range(j):
+            e(f"acc = acc - {at('G', tri(j, q))} * {at('G', tri(j, q))}")
+        e(f"tol = {at('TOL')}")
         e("acc = acc if acc > tol else tol")
-        e(f"dinv{i} = 1.0 / np.sqrt(acc)")
-        e(f"{at('DINV', i)} = dinv{i}")
+        e("dinv = 1.0 / np.sqrt(acc)")
+        e(f"{at('DINV', j)} = dinv")
+        for i in range(j + 1, m):
+            start(i, j)
+            for q in range(j):
+                e(f"acc = acc - {at('G', tri(i, q))} * {at('G', tri(j, q))}")
+            e(f"{at('G', tri(i, j))} = acc * dinv")
 
 
 def _substitute(e: _Emitter, m: int, d: int, bias_ridge: bool) -> None:
