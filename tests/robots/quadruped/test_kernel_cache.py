@@ -20,7 +20,8 @@ def test_every_a1_kernel_is_keyed_on_the_fingerprint():
     # the files the kernels compile in from elsewhere are in it
     assert _jit.FINGERPRINT == _jit.sources_checksum(*_jit.SOURCES)
     for source in ("robots/quadruped/kinematics.py", "robots/quadruped/estimator.py",
-                   "robots/quadruped/swing.py", "control/qp.py", "learning/_*.py"):
+                   "robots/quadruped/swing.py", "control/qp.py", "learning/_step_kernels.py",
+                   "learning/_split_kernels.py", "learning/_kernels.py"):
         assert source in _jit.SOURCES
 
 

@@ -17,15 +17,17 @@ import numba
 from resadapt._compiled import sources_checksum
 
 # every file whose code or constants the A1's kernels compile in (their own files included:
-# one edit recompiles the whole chain, whose parts are linked into each other)
+# one edit recompiles the whole chain, whose parts are linked into each other); of the
+# learning kernels, the residual step's and the sliding window's (not the batched learner's)
 SOURCES = (
     "robots/quadruped/actuation.py", "robots/quadruped/body.py",
     "robots/quadruped/constants.py", "robots/quadruped/controller.py",
     "robots/quadruped/estimator.py", "robots/quadruped/kinematics.py",
     "robots/quadruped/packed.py", "robots/quadruped/roll_split.py",
     "robots/quadruped/stance_qp.py", "robots/quadruped/swing.py", "robots/quadruped/_jit.py",
-    "control/gait.py", "control/qp.py", "learning/_*.py", "learning/accel.py",
-    "learning/split.py", "sim/mujoco_c.py", "_compiled.py")
+    "control/gait.py", "control/qp.py", "learning/_kernels.py", "learning/_layout.py",
+    "learning/_step_kernels.py", "learning/_step_layout.py", "learning/_split_kernels.py",
+    "learning/accel.py", "learning/split.py", "sim/mujoco_c.py", "_compiled.py")
 FINGERPRINT = sources_checksum(*SOURCES)
 
 try:
