@@ -196,3 +196,36 @@ def test_steady_chunks_then_refusals_equal_separate_learners():
     np.testing.assert_array_equal(batched.n_rebuilds, [s.n_rebuilds for s in singles])
     np.testing.assert_array_equal(batched.n_rejected, [s.n_rejected for s in singles])
     np.testing.assert_array_equal(batched.n_samples, [s.n_samples for s in singles])
+
+
+def _steady_step_operations(m: int, d: int) -> int:
+    """Adds and multiplies of one steady robot-step, from the single learner's algorithm:
+    counters; the two coefficients of each part and both samples' mean, churn and label
+    updates; the rank-one removal and addition of every scatter entry, the trace and the
+    churn tests; the factor (diagonals with the ridge, the pivot floor, per column the
+    entries' dot products and scaling); the d forward and back substitutions and the bias."""
+    intake = 5
+    means = 5 + 2 * (6 * m + 7 * d)
+    scatters = 2 * m + 4 * m * (m + 1) // 2 + m + 4 * m * d + 2
+    factor = m + 1 + sum(1 + 2 * j + (m - 1 - j) * (2 * j + 1) for j in range(m))
+    substitute = d * m * m + d * (m * m + 2 * m)
+    return intake + means + scatters + factor + substitute
+
+
+@pytest.mark.parametrize("m, d", [(1, 1), (2, 3), (6, 6)])
+def test_step_operations_counts_the_generated_steady_step(m, d):
+    from resadapt.learning._kernels_batched import step_operations
+
+    ops = step_operations(m, d)
+    assert ops == {"add_mul": _steady_step_operations(m, d), "div": 4 + m, "sqrt": m}
+
+
+def test_compute_bound_is_the_slower_unit_at_the_measured_rates():
+    from resadapt.experiments.bench.learner import batched_compute_bound
+
+    out = batched_compute_bound(0.1, 6, 6, n_robots=1000, start_us=3.0)
+    assert out["add_mul_per_robot_step"] == _steady_step_operations(6, 6)
+    assert out["add_mul_gflop_s"] > 0 and out["div_per_ns"] > 0 and out["sqrt_per_ns"] > 0
+    assert out["min_per_robot_us"] == pytest.approx(
+        max(out["add_mul_us"], out["divider_us"]) + 3.0 / 1000, abs=2e-4)
+    assert out["measured_over_min"] == pytest.approx(0.1 / out["min_per_robot_us"], rel=0.02)

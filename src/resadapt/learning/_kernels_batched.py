@@ -90,7 +90,7 @@ def scratch_rows(m: int, d: int) -> dict:
         ("DXO", m), ("DXN", m), ("DYO", d), ("DYN", d),
         ("CREM", 1), ("CADD", 1),              # removal and addition coefficients (0: skip)
         ("G", m * (m + 1) // 2), ("DINV", m),  # Cholesky factor, reciprocal pivots
-        ("TOL", 1),                            # pivot floor
+        ("TOL", 1), ("CB", 1),                 # pivot floor, bias ridge coefficient
         ("WT", d * m), ("BT", d),              # this step's solution
     ])
     return {**state, **{name: first + off for name, off in rows.items()}}
@@ -351,10 +351,13 @@ def _factor(e: _Emitter, m: int, bias_ridge: bool) -> None:
     def head() -> None:
         e.loop()
         if bias_ridge:
-            e(f"n = {at('NS')}")
-            e("cb = n * lb / (n + lb)")
+            e(f"cb = {at('CB')}")
 
-    head()
+    e.loop()
+    if bias_ridge:  # the bias coefficient once, for every loop after this one
+        e(f"n = {at('NS')}")
+        e("cb = n * lb / (n + lb)")
+        e(f"{at('CB')} = cb")
     e("maxdiag = 0.0")
     for i in range(m):
         start(i, i)
@@ -382,7 +385,7 @@ def _substitute(e: _Emitter, m: int, d: int, bias_ridge: bool) -> None:
     e.loop()
     if bias_ridge:
         e(f"n = {at('NS')}")
-        e("cb = n * lb / (n + lb)")
+        e(f"cb = {at('CB')}")
     for i in range(m):
         for c in range(d):
             if bias_ridge:
@@ -687,6 +690,49 @@ def module_source(m: int, d: int, bias_ridge: bool, chunk: int) -> str:
         + "".join(f"{name} = {value}\n" for name, value in consts.items())
         + lane_source(m, d, bias_ridge, chunk) + _DRIVER
     )
+
+
+def step_operations(m: int, d: int, bias_ridge: bool = False) -> dict:
+    """Floating-point operations one robot performs in a steady step of the generated kernel
+    (every lane accepted its sample into a full window and solves: the functions
+    ``lanes_intake``, ``lanes_slide_steady``, ``lanes_solve``), counted in their source: each
+    ``+ - *`` on values (not index arithmetic, not the integer lane counts), each ``/`` and
+    ``np.sqrt``. Selects, comparisons and copies are not counted. Left out: the exact
+    rebuild, two passes over the k samples every ``REBUILD_WINDOWS`` windows (amortized about
+    150 / ``REBUILD_WINDOWS`` operations a step at m = d = 6, under 1%)."""
+    import ast
+
+    tree = ast.parse(module_source(m, d, bias_ridge, CHUNK))
+    wanted = {"lanes_intake", "lanes_slide_steady", "lanes_solve"}
+    out = {"add_mul": 0, "div": 0, "sqrt": 0}
+
+    def visit(node, in_index: bool) -> None:
+        if isinstance(node, ast.Subscript):
+            visit(node.value, in_index)
+            visit(node.slice, True)
+            return
+        if not in_index:
+            arith = (ast.Add, ast.Sub, ast.Mult)
+            if isinstance(node, ast.BinOp) and isinstance(node.op, arith):
+                out["add_mul"] += 1
+            elif (isinstance(node, ast.AugAssign) and isinstance(node.op, arith)
+                  and not (isinstance(node.target, ast.Name)
+                           and node.target.id.startswith("n_"))):  # not the lane counts
+                out["add_mul"] += 1
+            elif isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div):
+                out["div"] += 1
+            elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                  and node.func.attr == "sqrt"):
+                out["sqrt"] += 1
+        for child in ast.iter_child_nodes(node):
+            visit(child, in_index)
+
+    for fn in tree.body:
+        if isinstance(fn, ast.FunctionDef) and fn.name in wanted:
+            for loop in (n for n in fn.body if isinstance(n, ast.For)):
+                for stmt in loop.body:
+                    visit(stmt, False)
+    return out
 
 
 def work_length(m: int, d: int, k: int, chunk: int) -> int:

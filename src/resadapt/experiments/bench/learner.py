@@ -28,6 +28,7 @@ import math
 import time
 
 import numpy as np
+from numba import get_num_threads, njit, prange
 
 from resadapt.experiments.bench.machine import copy_bandwidth_gb_s, parallel_start_us
 from resadapt.learning import BatchedSlidingWindowRidge, SlidingWindowRidge
@@ -174,12 +175,16 @@ def batched_memory_bound(per_robot_us: float, update_us: float, m: int = 6, d: i
     """The least per-robot time a batched step can take on this machine, measured now:
     moving the bytes of :func:`batched_traffic` at the copy bandwidth of a working set of the
     same size, in numba's threads, plus one start of the parallel region shared by the
-    ``n_robots``. ``measured_over_min`` = ``per_robot_us`` over that (1: at the bound)."""
+    ``n_robots``. ``measured_over_min`` = ``per_robot_us`` over that (1: at the bound).
+    ``compute`` is the other bound (:func:`batched_compute_bound`); ``bound`` names the
+    higher of the two and ``measured_over_bound`` is the measured time over it."""
     traffic = batched_traffic(m, d, k)
     moved = traffic["state_bytes"] * n_robots  # per step, all robots
     bandwidth = copy_bandwidth_gb_s(int(moved // 2))  # a copy moves twice its size
     start_us = parallel_start_us()
     bound_us = traffic["state_bytes"] / (bandwidth * 1e9) * 1e6 + start_us / n_robots
+    compute = batched_compute_bound(per_robot_us, m, d, n_robots, start_us)
+    higher = max(bound_us, compute["min_per_robot_us"])
     return {
         **traffic,
         "copy_bandwidth_gb_s": round(bandwidth, 2),
@@ -188,6 +193,117 @@ def batched_memory_bound(per_robot_us: float, update_us: float, m: int = 6, d: i
         "measured_over_min": round(per_robot_us / bound_us, 2),
         # the largest batched_speedup that bound allows
         "max_speedup": round(update_us / bound_us, 1),
+        "compute": compute,
+        "bound": "memory" if bound_us >= compute["min_per_robot_us"] else "compute",
+        "measured_over_bound": round(per_robot_us / higher, 2),
+    }
+
+
+# ---- the compute bound: the kernel's arithmetic at the machine's measured rates -------------
+
+@njit(cache=True, error_model="numpy")
+def _mul_add_share(x, reps):
+    # 8 dependent multiply-add pairs per element, elements independent: the loop over
+    # elements vectorizes and keeps every adder and multiplier busy (no FMA contraction, like
+    # the learner's kernels); the values stay near 0.1, far from denormals
+    for _ in range(reps):
+        for i in range(x.shape[0]):
+            v = x[i]
+            v = v * 0.9999999 + 1e-8
+            v = v * 0.9999999 + 1e-8
+            v = v * 0.9999999 + 1e-8
+            v = v * 0.9999999 + 1e-8
+            v = v * 0.9999999 + 1e-8
+            v = v * 0.9999999 + 1e-8
+            v = v * 0.9999999 + 1e-8
+            v = v * 0.9999999 + 1e-8
+            x[i] = v
+
+
+@njit(cache=True, error_model="numpy")
+def _divide_share(x, reps):
+    for _ in range(reps):  # one division (and an add) per element; v stays near 0.62
+        for i in range(x.shape[0]):
+            x[i] = 1.0 / (x[i] + 1.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _sqrt_share(x, reps):
+    for _ in range(reps):  # one square root (and an add) per element; v stays near 1.62
+        for i in range(x.shape[0]):
+            x[i] = np.sqrt(x[i] + 1.0)
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _rate_passes(x, reps, threads, which):
+    n = x.shape[0]
+    for t in prange(threads):
+        share = x[t * n // threads:(t + 1) * n // threads]
+        if which == 0:
+            _mul_add_share(share, reps)
+        elif which == 1:
+            _divide_share(share, reps)
+        else:
+            _sqrt_share(share, reps)
+
+
+def arithmetic_rates(repeats: int = 5, min_time_s: float = 0.02) -> dict:
+    """The machine's rates [operations per second, all of numba's threads] for the learner's
+    kinds of arithmetic on vectorized float64 code held in the level-1 cache: adds and
+    multiplies (as separate instructions, no FMA), divisions, square roots. Best of
+    ``repeats`` blocks; one parallel region per block."""
+    threads = get_num_threads()
+    x = np.full(256 * threads, 0.1)  # 2 KB a thread
+    per_rep = {0: 16.0, 1: 1.0, 2: 1.0}  # counted operations per element and pass
+    out = {}
+    for which, name in ((0, "add_mul_per_s"), (1, "div_per_s"), (2, "sqrt_per_s")):
+        _rate_passes(x, 2, threads, which)  # compile / load
+        reps = 64
+        while True:  # passes for a block of about min_time_s
+            t0 = time.perf_counter()
+            _rate_passes(x, reps, threads, which)
+            if time.perf_counter() - t0 >= min_time_s or reps >= 1 << 24:
+                break
+            reps *= 4
+        best = np.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            _rate_passes(x, reps, threads, which)
+            best = min(best, time.perf_counter() - t0)
+        out[name] = per_rep[which] * x.shape[0] * reps / best
+        x[:] = 0.1
+    return out
+
+
+def batched_compute_bound(per_robot_us: float, m: int = 6, d: int = 6,
+                          n_robots: int = BATCH_ROBOTS, start_us: float | None = None) -> dict:
+    """The least per-robot time the batched step's arithmetic allows on this machine: its
+    operations per robot-step (``_kernels_batched.step_operations``: counted in the
+    generated source of a steady step) at the rates :func:`arithmetic_rates` measures now,
+    the adds and multiplies and the divider (divisions and square roots) each alone, the
+    slower of the two, plus one parallel start shared by the ``n_robots``.
+    ``measured_over_min`` = ``per_robot_us`` over that; ``flop_share`` = the fraction of the
+    machine's add/multiply rate the measured step reaches."""
+    from resadapt.learning._kernels_batched import step_operations
+
+    ops = step_operations(m, d)
+    rates = arithmetic_rates()
+    start_us = parallel_start_us() if start_us is None else start_us
+    arith_us = ops["add_mul"] / rates["add_mul_per_s"] * 1e6
+    divider_us = (ops["div"] / rates["div_per_s"] + ops["sqrt"] / rates["sqrt_per_s"]) * 1e6
+    bound_us = max(arith_us, divider_us) + start_us / n_robots
+    return {
+        "add_mul_per_robot_step": ops["add_mul"],
+        "div_per_robot_step": ops["div"],
+        "sqrt_per_robot_step": ops["sqrt"],
+        "add_mul_gflop_s": round(rates["add_mul_per_s"] / 1e9, 2),
+        "div_per_ns": round(rates["div_per_s"] / 1e9, 3),
+        "sqrt_per_ns": round(rates["sqrt_per_s"] / 1e9, 3),
+        "add_mul_us": round(arith_us, 4),
+        "divider_us": round(divider_us, 4),
+        "min_per_robot_us": round(bound_us, 4),
+        "measured_over_min": round(per_robot_us / bound_us, 2),
+        "flop_share": round(arith_us / per_robot_us, 3),
     }
 
 
