@@ -1,11 +1,17 @@
-"""What the package's compiled (numba) kernels share: the cache key of a kernel that compiles
-in code from other files, a lock on numba's cache index (below), and :func:`clock_ns`, the
-monotonic clock a kernel reads to time its own phases (:class:`resadapt.sim.profile.StampProfiler`).
+"""What the package's compiled (numba) kernels share: their disk cache keyed on the sources
+they compile in (:func:`keyed_njit`), a lock on numba's cache index (below), and
+:func:`clock_ns`, the monotonic clock a kernel reads to time its own phases
+(:class:`resadapt.sim.profile.StampProfiler`).
 
-numba's disk cache checks only the time stamp of the file a cached kernel is defined in. A
-kernel whose machine code holds callees from other files (the biped's whole control step, the
-split residual's step) would keep running their old code after an edit there; such a kernel
-captures :func:`sources_checksum` of those files, which numba's cache key includes.
+numba's disk cache checks only the time stamp of the file a cached kernel is defined in, while
+a kernel's machine code holds its callees' code and the constants it reads from other modules:
+after an edit to ``learning/_kernels.py`` a cached ``_step_kernels.update_kernel``, or the
+biped's whole control step, would keep running the old code (fresh clones are fine; a
+developer's cache is not). A kernel made by :func:`keyed_njit` adds :func:`sources_checksum`
+of the files it compiles in to its cache index key, so an edit to any of them compiles it anew
+(an edit to none loads it as before). Each compiled module lists those files as its
+``SOURCES``: its own file, the files whose constants it reads, and the ``SOURCES`` of the
+modules whose kernels it calls (transitive by construction).
 """
 
 from __future__ import annotations
@@ -32,6 +38,77 @@ def sources_checksum(*patterns: str) -> int:
     if not files:
         raise FileNotFoundError(f"no package file matches {patterns!r}")
     return zlib.crc32(b"".join(path.read_bytes() for path in files))
+
+
+@functools.cache
+def _checksum(patterns: tuple) -> int:
+    return sources_checksum(*patterns)
+
+
+try:
+    from numba.core.caching import FunctionCache
+except ImportError:  # another numba layout: the plain disk cache (time stamps only)
+    FunctionCache = None
+
+
+if FunctionCache is not None:
+    class KeyedCache(FunctionCache):
+        """numba's disk cache of one function (the class ``Dispatcher.enable_caching``
+        installs), its index key extended by ``key``. It saves and loads through numba's
+        ``IndexDataCacheFile``, so under the index lock below."""
+
+        def __init__(self, py_func, key: int):
+            self._key = int(key)
+            super().__init__(py_func)
+
+        def _index_key(self, sig, codegen):
+            return (*super()._index_key(sig, codegen), self._key)
+else:
+    KeyedCache = None
+
+
+def keyed_dispatcher(py_func, key: int, signatures=None, **options):
+    """``numba.njit(signatures, cache=True, **options)(py_func)`` with its cache entries keyed
+    on ``key`` too (an int, e.g. a :func:`sources_checksum`). With ``signatures`` it compiles
+    (or loads) them now and compiles no others, as ``njit(signatures)`` does. Without numba's
+    ``FunctionCache`` (another numba layout), the plain ``cache=True``."""
+    import numba
+    from numba.core import typeinfer
+
+    if KeyedCache is None:
+        return numba.njit(signatures, cache=True, **options)(py_func)
+    dispatcher = numba.njit(**options)(py_func)
+    dispatcher._cache = KeyedCache(py_func, key)
+    if signatures is not None:
+        with typeinfer.register_dispatcher(dispatcher):
+            for sig in signatures:
+                dispatcher.compile(sig)
+        dispatcher.disable_compile()
+    return dispatcher
+
+
+def keyed_njit(*sources: str, **options):
+    """The decorator of a cached kernel that compiles in code or constants from the package's
+    files matching ``sources`` (globs as for :func:`sources_checksum`; the kernel's own file
+    among them): ``numba.njit(cache=True, **options)``, its disk cache keyed on their checksum
+    (read once per process and source list). ``signatures=[...]`` compiles eagerly as
+    ``njit(signatures)``. Usage: ``kernel = keyed_njit(*SOURCES, error_model="numpy")``, then
+    ``@kernel`` or ``kernel(py_func)`` (a kernel factory's closures too: numba keys those on
+    their cells as well)."""
+    if not sources:
+        raise ValueError("keyed_njit needs the kernel's source files")
+    if "cache" in options:
+        raise ValueError("keyed_njit always caches; drop cache=")
+    sources = tuple(dict.fromkeys(sources))  # each file once, in first-listed order
+    key = _checksum(sources)
+    signatures = options.pop("signatures", None)
+
+    def decorate(py_func):
+        return keyed_dispatcher(py_func, key, signatures, **options)
+
+    decorate.key = key
+    decorate.sources = tuple(sources)
+    return decorate
 
 
 # numba's disk cache keeps one index file per function: every specialisation of it (each

@@ -32,11 +32,16 @@ from dataclasses import dataclass, fields, replace
 import daqp
 import numpy as np
 from llvmlite import ir
-from numba import carray, njit, types
+from numba import carray, types
 from numba.extending import intrinsic
 
+from resadapt._compiled import keyed_njit
 from resadapt.errors import ShapeError, UnknownChoiceError
 from resadapt.sim.mujoco_c import f64_array
+
+# the files this module's kernels compile in (the disk cache's key: resadapt._compiled)
+SOURCES = ("control/qp.py", "sim/mujoco_c.py")
+_kernel = keyed_njit(*SOURCES)
 
 SOLVERS = ("daqp", "quadprog")
 
@@ -219,7 +224,7 @@ _EXITFLAG_WORD = _Result.exitflag.offset // 4  # int32 words into the result str
 _ITER_WORD = _Result.iter.offset // 4
 
 
-@njit(cache=True)
+@_kernel
 def _outcome(result_words, x):
     """(exit flag, iterations, x finite) of the solve just made: what :func:`daqp_found`
     decides, x summed in the same order, so the same answers are accepted."""
@@ -229,7 +234,7 @@ def _outcome(result_words, x):
     return result_words[_EXITFLAG_WORD], result_words[_ITER_WORD], math.isfinite(total)
 
 
-@njit(cache=True)
+@_kernel
 def _daqp_call(addresses, result_words, x):
     """``daqp_quadprog(result, problem, settings)`` (the four addresses in ``addresses``), then
     its :func:`_outcome`."""
@@ -478,7 +483,7 @@ def _i32_at(typingctx, address):
     return types.CPointer(types.int32)(types.int64), codegen
 
 
-@njit(cache=True)
+@_kernel
 def daqp_call_table(table):
     """:func:`daqp_call` with its operands as the addresses of :meth:`InPlaceQP.direct_table`
     (one int64 array: a compiled caller passes one argument instead of three)."""
@@ -526,7 +531,7 @@ def _vector(x) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=float).reshape(-1)
 
 
-@njit(cache=True)
+@_kernel
 def _pack_daqp(lb, ub, lower, upper, bu, bl, sense):
     """DAQP's stacked bounds [simple; rows] and senses (5 = equality row), in one call."""
     n = lb.shape[0]

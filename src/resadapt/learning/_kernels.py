@@ -8,7 +8,8 @@ Performance notes (measured, numba 0.6x): a kernel call from Python costs about 
 dispatch, so one call does the whole step. Inside, 1-D slices of the state are free but
 reference counting them is not, hence ``_nrt=False`` (these kernels never allocate); small
 helpers taking separate 1-D arrays compile to much faster loops than offset arithmetic on one
-flat array. ``cache=True`` keeps the machine code on disk: the JIT cost is paid once.
+flat array. The machine code is cached on disk, keyed on this file and ``_layout``'s
+(``SOURCES``, :func:`resadapt._compiled.keyed_njit`): the JIT cost is paid once per edit.
 """
 
 from __future__ import annotations
@@ -16,9 +17,8 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from numba import njit
 
-from resadapt import _compiled  # noqa: F401  (locks numba's cache index: see there)
+from resadapt._compiled import keyed_njit
 from resadapt.learning._layout import (
     F_CHURN_RATIO,
     F_PIVOT_RTOL,
@@ -65,14 +65,18 @@ from resadapt.learning._layout import (
     SC_SLL,
 )
 
-_OPTS = {"cache": True, "_nrt": False, "error_model": "numpy"}
+# the files these kernels compile in (their disk cache key: resadapt._compiled)
+SOURCES = ("learning/_kernels.py", "learning/_layout.py")
+_OPTS = {"_nrt": False, "error_model": "numpy"}
+_kernel = keyed_njit(*SOURCES, **_OPTS)
 _SIGS = [
     "int64(float64[::1], float64[::1], float64[::1], int64[::1])",
     "int64(float64[:], float64[:], float64[::1], int64[::1])",
 ]
+_sized = keyed_njit(*SOURCES, signatures=_SIGS, **_OPTS)  # compiled for _SIGS now
 
 
-@njit(**_OPTS)
+@_kernel
 def _sane(x):
     for i in range(x.shape[0]):
         if not abs(x[i]) <= MAX_ABS:  # False for nan and inf too
@@ -83,7 +87,7 @@ def _sane(x):
 # ---- sliding-window ridge ------------------------------------------------------------------
 
 
-@njit(**_OPTS)
+@_kernel
 def _slide(u, y, U, L, mu, nu, C, X, sc, dx, dy, n, h, k, m, d):
     """Remove the sample at ring slot h if the window is full, then store and add (u, y).
 
@@ -143,7 +147,7 @@ def _slide(u, y, U, L, mu, nu, C, X, sc, dx, dy, n, h, k, m, d):
     sc[SC_CHURN_L] = churn_l
 
 
-@njit(**_OPTS)
+@_kernel
 def _rebuild(U, L, mu, nu, C, X, sc, dx, dy, n, m, d):
     """Means and centered scatters recomputed exactly (two passes) from the n stored samples."""
     for i in range(m):
@@ -182,7 +186,7 @@ def _rebuild(U, L, mu, nu, C, X, sc, dx, dy, n, m, d):
     sc[SC_CHURN_L] = 0.0
 
 
-@njit(**_OPTS)
+@_kernel
 def _solve(mu, nu, C, X, G, Z, dinv, W, b, n, m, d, ridge, lb, rtol):
     """(C + ridge I + c mu mu') W' = X + c mu nu', b = n/(n+lb) (nu - W mu), c = n lb/(n+lb).
 
@@ -240,7 +244,7 @@ def _solve(mu, nu, C, X, G, Z, dinv, W, b, n, m, d, ridge, lb, rtol):
         b[c] *= shrink
 
 
-@njit(**_OPTS)
+@_kernel
 def window_step(u, y, f, s, m, d):
     """One sliding-window step on the state (f, s): 1 accepted, 0 refused, -1 wrong length.
 
@@ -296,11 +300,11 @@ def window_kernel(m: int, d: int):
     def learn(u, y, f, s):
         return window_step(u, y, f, s, m, d)
 
-    return njit(_SIGS, **_OPTS)(learn)
+    return _sized(learn)
 # ---- recursive least squares --------------------------------------------------------------
 
 
-@njit(**_OPTS)
+@_kernel
 def _rls_update(u, y, P, T, Pz, E, m, d, beta, trace_cap):
     """theta += g e', P = (P - g z'P) / beta with z = [u; 1], g = P z / (beta + z'P z).
 
@@ -340,7 +344,7 @@ def _rls_update(u, y, P, T, Pz, E, m, d, beta, trace_cap):
     return capped
 
 
-@njit(**_OPTS)
+@_kernel
 def rls_step(u, y, f, s):
     """One exponentially forgetting RLS step: 1 accepted, 0 refused, -1 wrong length."""
     m, d = s[R_M], s[R_D]
@@ -365,4 +369,4 @@ def rls_step(u, y, f, s):
     return 1
 
 
-rls_learn = njit(_SIGS, **_OPTS)(rls_step.py_func)
+rls_learn = _sized(rls_step.py_func)

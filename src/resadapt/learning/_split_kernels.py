@@ -14,21 +14,22 @@ dispatchers: numba's disk cache keys a closure by its captured values, and a cap
 dispatcher pickles with a per-process id, so such a kernel would be compiled afresh in every
 process (about 10 s, most of it recompiling the groups' kernels). Here the kernel captures
 only numbers, and reaches the groups' code through an overload with literal sizes; it is
-cached on disk like the step kernels. Its cache key includes a fingerprint of the learning
-kernels' sources (``FINGERPRINT``), so an edit to them recompiles it.
+cached on disk like the step kernels, keyed on the sources it compiles in (``SOURCES``:
+the step kernels' and this module's, :func:`resadapt._compiled.keyed_njit`), so an edit to
+any of them recompiles it.
 """
 
 from __future__ import annotations
 
 import functools
 
-import numba
 import numpy as np
 from numba.core import types
 from numba.core.errors import TypingError
 from numba.extending import overload, register_jitable
 
-from resadapt._compiled import sources_checksum
+from resadapt._compiled import keyed_njit
+from resadapt.learning import _step_kernels
 from resadapt.learning import _step_layout as L
 from resadapt.learning._step_kernels import gain_passes, update_kernel
 from resadapt.learning.split import (
@@ -45,11 +46,10 @@ from resadapt.learning.split import (
     split_layout,
 )
 
-_OPTS = {"cache": True, "error_model": "numpy"}  # as the step kernels'
-
-# the compiled code of this kernel holds the learning kernels' code too: their sources'
-# checksum is part of its cache key (numba checks only this file's time stamp)
-FINGERPRINT = sources_checksum("learning/_*.py")
+# the compiled code of this kernel holds the step kernels' code too, and the split's layout
+# constants: their sources are part of its cache key (numba checks only this file's stamp)
+SOURCES = (*_step_kernels.SOURCES, "learning/_split_kernels.py", "learning/split.py")
+_kernel = keyed_njit(*SOURCES, error_model="numpy")  # as the step kernels'
 
 
 def group_kernel(kernel, m: int, d: int, r: int) -> bool:
@@ -140,11 +140,8 @@ def split_kernel(m: int, d: int, sizes: tuple, perm_flat: tuple):
     o_yg, o_ag, o_bg = lay["ydd_g"], lay["a_bar_g"], lay["b_bar_g"]
     dm = d * m
     code = _encode(sizes, d)
-    fingerprint = FINGERPRINT
 
     def update(ydd, a_bar, b_bar, wss, fs, ss, sw):
-        if fingerprint < 0:  # never (a checksum): captured so that it keys the disk cache
-            return -2
         if (ydd.shape[0] < d or a_bar.shape[0] != d or a_bar.shape[1] != m
                 or b_bar.shape[0] != d):
             return -1
@@ -232,4 +229,4 @@ def split_kernel(m: int, d: int, sizes: tuple, perm_flat: tuple):
                 a[i, j] = a_bar[i, j]
         return 0
 
-    return numba.njit(**_OPTS)(update)
+    return _kernel(update)

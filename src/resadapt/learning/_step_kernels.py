@@ -13,12 +13,13 @@ from __future__ import annotations
 import functools
 import math
 
-import numba
 import numpy as np
 from numba.core import types
 from numba.core.errors import TypingError
 from numba.extending import overload
 
+from resadapt._compiled import keyed_njit
+from resadapt.learning import _kernels
 from resadapt.learning import _step_layout as L
 from resadapt.learning._kernels import _solve, window_step
 from resadapt.learning._layout import (
@@ -36,7 +37,12 @@ from resadapt.learning._layout import (
 )
 from resadapt.sim.mujoco_c import f64_array
 
-_OPTS = {"cache": True, "error_model": "numpy"}
+# the files these kernels compile in (their disk cache key: resadapt._compiled): the window's
+# kernels and their layout, the step's layout, MuJoCo's array views
+SOURCES = (*_kernels.SOURCES, "learning/_step_kernels.py", "learning/_step_layout.py",
+           "sim/mujoco_c.py")
+_OPTS = {"error_model": "numpy"}
+_kernel = keyed_njit(*SOURCES, **_OPTS)
 
 # sigma / E|e| for Gaussian e: the innovation scale is tracked as a mean absolute value
 SIGMA_PER_MEAN_ABS = math.sqrt(math.pi / 2.0)
@@ -51,7 +57,7 @@ JACOBI_RTOL = 1e-24  # converged when the off-diagonal sum of squares is below t
 
 # ------------------------------------------------------------------------------ the pieces
 
-@numba.njit(**_OPTS)
+@_kernel
 def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label, pred):
     """Covariate and label of the held sample; False (outputs untouched) if non-finite.
 
@@ -86,7 +92,7 @@ def label_sample(ydd, a_held, b_held, u_held, scale, p, out_u, out_label, pred):
     return True
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, keep_a, keep_b,
                   work):
     """Corrected model of this step; returns True when a built-in gain check failed.
@@ -116,7 +122,7 @@ def correct_model(a_bar, b_bar, weight, bias, scale, p, u_held, out_a, out_b, ke
     return False
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def fall_back(a, a_bar, u_held, rows, out_b):
     """The gain check failed: ``out_b += (a - a_bar) u_held`` (the corrected model's value at
     the last input), then ``a = a_bar``."""
@@ -135,7 +141,7 @@ def fall_back(a, a_bar, u_held, rows, out_b):
 
 # ------------------------------------------------------------------------------ gain checks
 
-@numba.njit(**_OPTS)
+@_kernel
 def gain_passes(kind, a_bar, a, ratio, work):
     """The built-in gain check ``kind`` (``CHECK_*``) on the nominal and corrected gains
     (``work``: at least 3 n^2 floats)."""
@@ -146,7 +152,7 @@ def gain_passes(kind, a_bar, a, ratio, work):
     return True
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def symmetric_gain_passes(a_bar, a, ratio):
     """Is ``x' a x > ratio x' a_bar x`` for every x != 0?  (Cholesky of sym(a - ratio a_bar).)
 
@@ -157,7 +163,7 @@ def symmetric_gain_passes(a_bar, a, ratio):
     return symmetric_gain_passes_in(a_bar, a, ratio, np.empty(a.shape[0] * a.shape[0]))
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def symmetric_gain_passes_in(a_bar, a, ratio, flat_work):
     """:func:`symmetric_gain_passes` in the caller's work (at least n^2 floats)."""
     if ratio == -np.inf:
@@ -186,7 +192,7 @@ def symmetric_gain_passes_in(a_bar, a, ratio, flat_work):
     return True
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def hurwitz_gain_passes(a_bar, a, ratio):
     """Has every eigenvalue of G = a_bar^-1 a a real part > ``ratio``?  (square, any size)
 
@@ -201,7 +207,7 @@ def hurwitz_gain_passes(a_bar, a, ratio):
     return hurwitz_gain_passes_in(a_bar, a, ratio, np.empty(3 * a.shape[0] * a.shape[0]))
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def hurwitz_gain_passes_in(a_bar, a, ratio, work):
     """:func:`hurwitz_gain_passes` in the caller's work (at least 3 n^2 floats)."""
     if ratio == -np.inf:
@@ -274,7 +280,7 @@ def hurwitz_gain_passes_in(a_bar, a, ratio, work):
 
 # ------------------------------------------------------------------------------ trust
 
-@numba.njit(**_OPTS)
+@_kernel
 def innovation_test(cov, label, w, b, p, e, iscale):
     """Innovation of a sample and the transient test; True: learn it, False: keep it out.
 
@@ -332,7 +338,7 @@ def innovation_test(cov, label, w, b, p, e, iscale):
     return True
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def jacobi_eigen(c, v, lam, a, t, m, sweeps):
     """Eigenvalues ``lam`` and eigenvectors (columns of ``v``, m x m row-major, updated in
     place from their current value) of the symmetric matrix whose lower triangle is ``c``
@@ -395,7 +401,7 @@ def jacobi_eigen(c, v, lam, a, t, m, sweeps):
         lam[i] = a[i * m + i]
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def certainly_definite(c, t, x, m):
     """Is the symmetric matrix whose lower triangle is ``c`` (flat, as :func:`jacobi_eigen`
     reads it) positive definite with 1 / trace(C^-1) > ``DEFINITE_RTOL`` trace(C)
@@ -431,7 +437,7 @@ def certainly_definite(c, t, x, m):
     return inv_trace * L.DEFINITE_RTOL * trace < 1.0
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def excitation_step(f, s, p, v, lam, a, t, m, behind):
     """Bring the window scatter's eigendecomposition (``v``, ``lam``) up to date, ``behind``
     learned samples after it was last: from the identity the first time, else from the last
@@ -457,7 +463,7 @@ def excitation_step(f, s, p, v, lam, a, t, m, behind):
     return lmin
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def excitation_now(f, s, p, v, lam, a, t, m):
     """The excitation as it is now (``P_EXCITATION``), for a reader: the eigendecomposition
     brought up to date if a learned sample moved the window since it last was."""
@@ -466,7 +472,7 @@ def excitation_now(f, s, p, v, lam, a, t, m):
     return p[L.P_EXCITATION]
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def trust_fit(f, s, p, v, lam, c_eff, g, z, dinv, w_own, b_own, m, r):
     """The step's own fit when the floor or the warm start is on, and the window's excitation.
 
@@ -550,7 +556,7 @@ def trust_fit(f, s, p, v, lam, c_eff, g, z, dinv, w_own, b_own, m, r):
            n, m, r, ridge, f[F_RIDGE_BIAS], f[F_PIVOT_RTOL])
 
 
-@numba.njit(**_OPTS)
+@_kernel
 def gate_state(p):
     """This step's gate state: refused (its sample kept out), shrunk (the model in use has a
     floored direction) or used."""
@@ -652,7 +658,7 @@ def update_kernel(m: int, d: int, r: int):
             ws[L.P_FALLBACKS] += 1.0
         return 0
 
-    return numba.njit(**_OPTS)(update)
+    return _kernel(update)
 
 
 def _update_sized(ydd, a_bar, b_bar, ws, f, s, m, d, r):
@@ -698,4 +704,4 @@ def bound_update_kernel(m: int, d: int, r: int):
                              f64_array(table[L.T_S], table[L.T_S_LEN]).view(np.int64),
                              m, d, r)
 
-    return numba.njit(**_OPTS)(bound)
+    return _kernel(bound)

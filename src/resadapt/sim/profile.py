@@ -186,8 +186,8 @@ class StampProfiler(StepProfiler):
           stamp(stamps, 1)
           ...
 
-      A ``cache=True`` kernel that compiles these in keys its cache on ``_compiled.py`` too
-      (:func:`resadapt._compiled.sources_checksum`).
+      A cached kernel that compiles these in keys its cache on ``_compiled.py`` too (its
+      module's ``SOURCES``, :func:`resadapt._compiled.keyed_njit`).
     * **Declaring it.** ``profile_robot(robot, python_phases, stamped=phases)`` (or
       ``StampProfiler(phases)`` and :meth:`attach`) builds the profiler; the robot then puts
       ``profiler.address`` into its step's table. Python-side phases (a sensor guard, an

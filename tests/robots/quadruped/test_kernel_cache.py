@@ -7,7 +7,7 @@ import subprocess
 import sys
 import textwrap
 
-from resadapt._compiled import PACKAGE
+from resadapt._compiled import PACKAGE, KeyedCache
 from resadapt.robots.quadruped import _jit, controller, estimator, kinematics, stance_qp
 
 
@@ -15,7 +15,7 @@ def test_every_a1_kernel_is_keyed_on_the_fingerprint():
     for kernel in (controller.whole_step_at, controller.rest_step_at, controller.plan_step_at,
                    controller.solve_and_drive_at, estimator.exact_state,
                    kinematics.legs_fk_jac, stance_qp.fill_and_solve_at):
-        assert isinstance(kernel._cache, _jit._KeyedCache), kernel
+        assert isinstance(kernel._cache, KeyedCache), kernel
         assert kernel._cache._key == _jit.FINGERPRINT
     # the files the kernels compile in from elsewhere are in it
     assert _jit.FINGERPRINT == _jit.sources_checksum(*_jit.SOURCES)

@@ -16,12 +16,15 @@ import math
 import time
 from collections.abc import Callable
 
-import numba
 import numpy as np
 
-from resadapt._compiled import clock_ns
+from resadapt._compiled import clock_ns, keyed_njit
+from resadapt.control import qp as _qp
 from resadapt.control.qp import daqp_call_table
 from resadapt.experiments.bench.control_step import benched_robots
+
+# the files this module's kernel compiles in (its disk cache key: resadapt._compiled)
+SOURCES = ("experiments/bench/qp.py", *_qp.SOURCES, "_compiled.py")
 
 PROXQP_EPS = 1e-7  # absolute tolerance given to ProxQP (its default 1e-3 is not comparable)
 
@@ -277,7 +280,7 @@ def daqp_compiled(problems: list, repeats: int = 3) -> tuple[np.ndarray, list] |
     return best, solutions
 
 
-@numba.njit(cache=True)
+@keyed_njit(*SOURCES)
 def _timed_daqp_call(table):
     """(ns, exit flag, x finite) of one :func:`~resadapt.control.qp.daqp_call_table`."""
     t0 = clock_ns()

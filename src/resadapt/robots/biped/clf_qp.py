@@ -37,10 +37,10 @@ import math
 import time
 
 import daqp
-import numba
 import numpy as np
 
-from resadapt._compiled import stamp
+from resadapt._compiled import keyed_njit, stamp
+from resadapt.control import qp as _qp
 from resadapt.control.clf import RESCLF
 from resadapt.control.qp import (
     D_SIZE,
@@ -54,8 +54,12 @@ from resadapt.control.qp import (
 )
 from resadapt.sim.mujoco_c import f64_array
 
+# the files this module's kernels compile in (their disk cache key: resadapt._compiled)
+SOURCES = ("robots/biped/clf_qp.py", *_qp.SOURCES, "_compiled.py")
+_kernel = keyed_njit(*SOURCES)
 
-@numba.njit(cache=True)
+
+@_kernel
 def build_kernel(eta, a, b, p_eps, rate, torque_weight, accel_weight, slack_weight, u_prev,
                  smooth_weight, k_target, H, g, A, upper, work):
     """Fill H (m+1 square), g, A (1 x m+1), upper (1); return (V, L_f V).
@@ -120,7 +124,7 @@ Q_RATE, Q_TORQUE_WEIGHT, Q_ACCEL_WEIGHT, Q_SLACK_WEIGHT, Q_SMOOTH_WEIGHT, Q_V, Q
 Q_U_PREV = 7
 
 
-@numba.njit(cache=True)
+@_kernel
 def build_ws_kernel(eta, a, b, ws, H, g, A, upper):
     """:func:`build_kernel` with its settings, u_prev, P_eps and k_target read from one
     workspace ``ws`` (layout ``Q_*``), V and L_f V written into it."""
@@ -137,7 +141,7 @@ def build_ws_kernel(eta, a, b, ws, H, g, A, upper):
     ws[Q_LFV] = lfv
 
 
-@numba.njit(cache=True)
+@_kernel
 def build_and_solve_kernel(eta, a, b, ws, H, g, A, upper, addresses, result_words, x):
     """:func:`build_ws_kernel`, then DAQP on the QP just built
     (:func:`~resadapt.control.qp.daqp_call`): (exit flag, iterations, x finite)."""
@@ -145,7 +149,7 @@ def build_and_solve_kernel(eta, a, b, ws, H, g, A, upper, addresses, result_word
     return daqp_call(addresses, result_words, x)
 
 
-@numba.njit(cache=True)
+@_kernel
 def take_input(x, stance, u, u_prev, torque):
     """The first four entries of ``x`` become this step's input ``u`` and the QP's last input
     ``u_prev`` (stance order), and ``torque`` (motor order); returns the slack ``x[4]`` (NaN
@@ -167,14 +171,14 @@ def take_input(x, stance, u, u_prev, torque):
 S_ETA, S_H, S_G, S_A, S_UPPER, S_U, S_TORQUE, S_SIZE = range(8)
 
 
-@numba.njit(cache=True)
+@_kernel
 def accepted(exitflag, finite):
     """A solution :meth:`InPlaceQP.record_direct` calls found: DAQP's optimal or soft-optimal
     exit with a finite x."""
     return finite and (exitflag == 1 or exitflag == 2)
 
 
-@numba.njit(cache=True)
+@_kernel
 def step_kernel(a, b, ws, table, daqp_table, stance, stamps, at):
     """One control step's QP in one compiled call: :func:`build_ws_kernel` on the arrays at
     the addresses of ``table`` (``S_*``), DAQP on it (:func:`~resadapt.control.qp.
@@ -207,7 +211,7 @@ T_DAQP = T_STEP + S_SIZE
 T_SIZE = T_DAQP + D_SIZE
 
 
-@numba.njit(cache=True)
+@_kernel
 def step_table_kernel(a, b, table, first, stance, stamps, at):
     """:func:`step_kernel` with the workspace and both address tables read from one table
     (``ClfQp.step_table``, from ``first`` on): one array argument instead of three, so that

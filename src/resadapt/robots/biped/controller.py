@@ -44,12 +44,11 @@ from __future__ import annotations
 import math
 import time
 
-import numba
 import numpy as np
 
-from resadapt._compiled import sources_checksum, stamp
+from resadapt._compiled import keyed_njit, stamp
 from resadapt.control.clf import RESCLF
-from resadapt.learning import make_learner
+from resadapt.learning import _step_kernels, make_learner
 from resadapt.learning._step_kernels import update_kernel
 from resadapt.learning._step_layout import (
     EV_FRESH,
@@ -60,6 +59,7 @@ from resadapt.learning._step_layout import (
     P_HAVE_HELD,
 )
 from resadapt.learning.step import HurwitzGainCheck, ResidualStep, trust_options
+from resadapt.robots.biped import clf_qp, dynamics, gait
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.clf_qp import (
     S_U,
@@ -94,13 +94,19 @@ from resadapt.robots.biped.stance_residual import WindowRestore
 from resadapt.robots.spec import check_controller
 from resadapt.sim.mujoco_c import f64_array, i64_array
 
+# the files this module's kernels compile in (their disk cache key: resadapt._compiled): the
+# biped's outputs, model and CLF-QP kernels, the residual step's update, the profiler's stamps
+SOURCES = ("robots/biped/controller.py", "robots/biped/constants.py", *gait.SOURCES,
+           *dynamics.SOURCES, *clf_qp.SOURCES, *_step_kernels.SOURCES, "_compiled.py")
+_kernel = keyed_njit(*SOURCES)
+
 BIPED_CONTROLLERS = ("nominal", "residual", "oracle", "l1", "rl")
 
 # the last input in the new stance order after a touchdown: the motors keep their torques
 SWAP_LEGS = (2, 3, 0, 1)
 
 
-@numba.njit(cache=True)
+@_kernel
 def model_kernel(q, qd, stance, fresh, alpha, outputs_ws, nominal_ws, table):
     """The step's outputs and nominal model in one compiled call: y, dy, J_y, Jdot_y qd, the
     phase s and the finite-difference ydd into ``outputs_ws``
@@ -118,7 +124,7 @@ def model_kernel(q, qd, stance, fresh, alpha, outputs_ws, nominal_ws, table):
 M_Q, M_QD, M_OUTPUTS, M_ALPHA, M_COLS, M_NOMINAL = range(6)
 
 
-@numba.njit(cache=True)
+@_kernel
 def model_table_kernel(stance, fresh, table, first, stamps):
     """:func:`model_kernel` on arrays read through their addresses in ``table`` (from
     ``first`` on, ``M_*``; the nominal model's MuJoCo table before it): one argument array
@@ -165,91 +171,79 @@ STAMPED_PHASES = ("outputs", "nominal_model", "learner", "qp_build", "qp_solve",
 RESIDUAL_UPDATE = update_kernel(4, 4, 4)
 
 
-def _whole_step_kernels(fingerprint: int):
-    """The two whole-step kernels, compiled with ``fingerprint`` (the checksum of the sources
-    they compile in: the biped's, the learning kernels, the QP's and MuJoCo's call code) as a
-    closure cell: numba's disk cache keys a closure on its cells (:mod:`resadapt._compiled`)."""
+@_kernel
+def nominal_step_kernel(stance, fresh, table, first):
+    """The nominal controller's whole step in one compiled call: :func:`model_table_kernel`
+    (outputs, a_bar, b_bar), then the CLF-QP on (a_bar, b_bar)
+    (:func:`~resadapt.robots.biped.clf_qp.step_table_kernel`: build, DAQP, the solution into
+    u, u_prev and the motor torques). Returns (s, ydd ready, exit flag, iterations, x finite,
+    slack)."""
+    stamps = table[first + R_STAMPS]
+    stamp(stamps, 0)
+    s, ready = model_table_kernel(stance, fresh, table, first, stamps)
+    stamp(stamps, 2)
+    if stamps != 0:  # no learner: an empty interval
+        st = i64_array(stamps, 4)
+        st[3] = st[2]
+    nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
+    exitflag, iterations, finite, slack = step_table_kernel(
+        nominal[W_A:W_B].reshape((4, 4)), nominal[W_B:W_WORK], table, first + R_END, stance,
+        stamps, 4)
+    stamp(stamps, 6)
+    return s, ready, exitflag, iterations, finite, slack
 
-    def nominal_step_kernel(stance, fresh, table, first):
-        """The nominal controller's whole step in one compiled call: :func:`model_table_kernel`
-        (outputs, a_bar, b_bar), then the CLF-QP on (a_bar, b_bar)
-        (:func:`~resadapt.robots.biped.clf_qp.step_table_kernel`: build, DAQP, the solution into
-        u, u_prev and the motor torques). Returns (s, ydd ready, exit flag, iterations, x finite,
-        slack)."""
-        _ = fingerprint  # in the cache key (see _whole_step_kernels)
-        stamps = table[first + R_STAMPS]
-        stamp(stamps, 0)
-        s, ready = model_table_kernel(stance, fresh, table, first, stamps)
-        stamp(stamps, 2)
-        if stamps != 0:  # no learner: an empty interval
-            st = i64_array(stamps, 4)
-            st[3] = st[2]
-        nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
-        exitflag, iterations, finite, slack = step_table_kernel(
-            nominal[W_A:W_B].reshape((4, 4)), nominal[W_B:W_WORK], table, first + R_END, stance,
-            stamps, 4)
-        stamp(stamps, 6)
-        return s, ready, exitflag, iterations, finite, slack
+@_kernel
+def residual_step_kernel(stance, fresh, usable, table, first):
+    """:func:`nominal_step_kernel` with the residual step's update between model and QP
+    (:data:`RESIDUAL_UPDATE` on the arrays at ``R_*``: label and learn the held sample, the
+    corrected, gain-checked a, b), the QP on that (a, b).
 
-    def residual_step_kernel(stance, fresh, usable, table, first):
-        """:func:`nominal_step_kernel` with the residual step's update between model and QP
-        (:data:`RESIDUAL_UPDATE` on the arrays at ``R_*``: label and learn the held sample, the
-        corrected, gain-checked a, b), the QP on that (a, b).
-
-        The update's event (``ws[P_EVENT]``: fresh reading, usable sample, an acceleration
-        estimate, an input held since the last update): with ``R_OWN`` set, formed here as
-        ``ResidualStep.begin_update`` forms it, from ``fresh``, ``usable``, whether the outputs'
-        call gave an estimate, and a hold since the last update (the caller makes this call only
-        while the step holds a sample and the last step held its input); then, when the QP found
-        a solution, its input is held as ``ResidualStep.hold`` holds it (``u_held = u``; the
-        caller holds any other input). Without ``R_OWN`` the caller called ``begin_update``,
-        told there is an estimate; when the outputs' call gave none (the first reading, a held
-        one, or the first after a touchdown) that flag is taken out of the event. Returns what
-        :func:`nominal_step_kernel` returns."""
-        _ = fingerprint
-        stamps = table[first + R_STAMPS]
-        stamp(stamps, 0)
-        s, ready = model_table_kernel(stance, fresh, table, first, stamps)
-        stamp(stamps, 2)
-        nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
-        ws = f64_array(table[first + R_WS], table[first + R_WS_N])
-        own = table[first + R_OWN] != 0
-        if own:
-            event = EV_HELD
-            if fresh:
-                event += EV_FRESH
-            if usable:
-                event += EV_USABLE
-            if ready:
-                event += EV_HAVE_YDD
-            ws[P_EVENT] = event
-        elif not ready:
-            event = int(ws[P_EVENT])
-            if event & EV_HAVE_YDD:
-                ws[P_EVENT] = event - EV_HAVE_YDD
-        RESIDUAL_UPDATE(f64_array(table[first + R_YDD], 4), nominal[W_A:W_B].reshape((4, 4)),
-                        nominal[W_B:W_WORK], ws,
-                        f64_array(table[first + R_F], table[first + R_F_N]),
-                        i64_array(table[first + R_S], table[first + R_S_N]))
-        stamp(stamps, 3)
-        o = first + R_END
-        exitflag, iterations, finite, slack = step_table_kernel(
-            f64_array(table[first + R_A], 16).reshape((4, 4)), f64_array(table[first + R_B], 4),
-            table, o, stance, stamps, 4)
-        if own and accepted(exitflag, finite):
-            u = f64_array(table[o + T_STEP + S_U], 4)
-            u_held = f64_array(table[first + R_U_HELD], 4)
-            for k in range(4):
-                u_held[k] = u[k]
-        stamp(stamps, 6)
-        return s, ready, exitflag, iterations, finite, slack
-
-    return (numba.njit(cache=True)(nominal_step_kernel),
-            numba.njit(cache=True)(residual_step_kernel))
-
-
-nominal_step_kernel, residual_step_kernel = _whole_step_kernels(sources_checksum(
-    "robots/biped/*.py", "learning/_*.py", "control/*.py", "sim/mujoco_c.py", "_compiled.py"))
+    The update's event (``ws[P_EVENT]``: fresh reading, usable sample, an acceleration
+    estimate, an input held since the last update): with ``R_OWN`` set, formed here as
+    ``ResidualStep.begin_update`` forms it, from ``fresh``, ``usable``, whether the outputs'
+    call gave an estimate, and a hold since the last update (the caller makes this call only
+    while the step holds a sample and the last step held its input); then, when the QP found
+    a solution, its input is held as ``ResidualStep.hold`` holds it (``u_held = u``; the
+    caller holds any other input). Without ``R_OWN`` the caller called ``begin_update``,
+    told there is an estimate; when the outputs' call gave none (the first reading, a held
+    one, or the first after a touchdown) that flag is taken out of the event. Returns what
+    :func:`nominal_step_kernel` returns."""
+    stamps = table[first + R_STAMPS]
+    stamp(stamps, 0)
+    s, ready = model_table_kernel(stance, fresh, table, first, stamps)
+    stamp(stamps, 2)
+    nominal = f64_array(table[first + M_NOMINAL], W_SIZE)
+    ws = f64_array(table[first + R_WS], table[first + R_WS_N])
+    own = table[first + R_OWN] != 0
+    if own:
+        event = EV_HELD
+        if fresh:
+            event += EV_FRESH
+        if usable:
+            event += EV_USABLE
+        if ready:
+            event += EV_HAVE_YDD
+        ws[P_EVENT] = event
+    elif not ready:
+        event = int(ws[P_EVENT])
+        if event & EV_HAVE_YDD:
+            ws[P_EVENT] = event - EV_HAVE_YDD
+    RESIDUAL_UPDATE(f64_array(table[first + R_YDD], 4), nominal[W_A:W_B].reshape((4, 4)),
+                    nominal[W_B:W_WORK], ws,
+                    f64_array(table[first + R_F], table[first + R_F_N]),
+                    i64_array(table[first + R_S], table[first + R_S_N]))
+    stamp(stamps, 3)
+    o = first + R_END
+    exitflag, iterations, finite, slack = step_table_kernel(
+        f64_array(table[first + R_A], 16).reshape((4, 4)), f64_array(table[first + R_B], 4),
+        table, o, stance, stamps, 4)
+    if own and accepted(exitflag, finite):
+        u = f64_array(table[o + T_STEP + S_U], 4)
+        u_held = f64_array(table[first + R_U_HELD], 4)
+        for k in range(4):
+            u_held[k] = u[k]
+    stamp(stamps, 6)
+    return s, ready, exitflag, iterations, finite, slack
 
 
 _clock = time.perf_counter
@@ -289,7 +283,7 @@ class SpanAcceleration:
 _SPAN_HEAD, _SPAN_COUNT, _SPAN_N, _SPAN_SPAN, _SPAN_YDD = range(5)
 
 
-@numba.njit(cache=True)
+@_kernel
 def span_kernel(dy, fresh, ring, state):
     """:meth:`SpanAcceleration.update` on its ring buffer and ``state`` (``_SPAN_*``)."""
     ok = fresh
@@ -390,7 +384,7 @@ class OutputObserver:
  _OBS_ACCEL) = (0, 1, 2, 3, 4, 5, 9, 13, 17)
 
 
-@numba.njit(cache=True)
+@_kernel
 def _all_finite(x):
     for i in range(x.shape[0]):
         if not math.isfinite(x[i]):
@@ -398,7 +392,7 @@ def _all_finite(x):
     return True
 
 
-@numba.njit(cache=True)
+@_kernel
 def observer_kernel(y, dy_measured, fresh, st):
     """:meth:`OutputObserver.update` on its ``state`` (``_OBS_*``); True when the estimate is
     the observer's dy, False when it is ``dy_measured`` (not started yet)."""

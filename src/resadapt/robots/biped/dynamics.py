@@ -28,15 +28,19 @@ has MuJoCo's soft contact instead (docs/biped.md, Model).
 from __future__ import annotations
 
 import mujoco
-import numba
 import numpy as np
 
+from resadapt._compiled import keyed_njit
 from resadapt.robots.biped import constants as C
 from resadapt.sim import mujoco_c
 from resadapt.sim.mujoco_c import call, call_rne, call_solve_m, f64_array
 
+# the files this module's kernels compile in (their disk cache key: resadapt._compiled)
+SOURCES = ("robots/biped/dynamics.py", "robots/biped/constants.py", "sim/mujoco_c.py")
+_kernel = keyed_njit(*SOURCES)
 
-@numba.njit(cache=True)
+
+@_kernel
 def stance_foot_kernel(q, qd, stance, l_femur, l_toe, radius, jac_c, jdot_qd):
     """Rolling-foot constraint Jacobian J_c (2 x 7) and Jdot_c qd (2) of the stance foot."""
     hip = 3 if stance == 0 else 5
@@ -66,7 +70,7 @@ def stance_foot_kernel(q, qd, stance, l_femur, l_toe, radius, jac_c, jdot_qd):
     jdot_qd[1] = l_femur * c1 * w1 * w1 + l_toe * c2 * w2 * w2
 
 
-@numba.njit(cache=True)
+@_kernel
 def prepare_kernel(q, qd, stance, geometry, qpos, qvel, rhs, jc_dqd):
     """Write (q, qd) into the model's ``qpos``, ``qvel`` and the right-hand sides ``rhs``
     (6 x 7) of the solve: B' (4 rows, stance order, ``gear`` at the stance-relative dofs) and
@@ -87,7 +91,7 @@ def prepare_kernel(q, qd, stance, geometry, qpos, qvel, rhs, jc_dqd):
     stance_foot_kernel(q, qd, stance, geometry[0], geometry[1], geometry[2], rhs[4:6], jc_dqd)
 
 
-@numba.njit(cache=True)
+@_kernel
 def constrained_kernel(minv_rhs, qacc_free, jac_c, jc_dqd, jac_y, jy_dqd, a_out, b_out, work):
     """a_bar (4x4), b_bar (4) from the rows of M^-1 [B' (4 rows, stance order); J_c (2 rows)]
     (``minv_rhs``, 6 x 7) and ``qacc_free`` = -M^-1 h, the acceleration at zero input without
@@ -151,7 +155,7 @@ T_QPOS, T_QVEL, T_QFRC_BIAS, T_QFRC_SMOOTH, T_QACC_SMOOTH = range(mujoco_c.FIRST
 TABLE_ARRAYS = ("qpos", "qvel", "qfrc_bias", "qfrc_smooth", "qacc_smooth")
 
 
-@numba.njit(cache=True)
+@_kernel
 def nominal_kernel(q, qd, stance, jac_y, jy_dqd, ws, table):
     """:meth:`NominalDynamics.terms` in one compiled call: a_bar, b_bar into ``ws`` (layout
     ``W_*``), with MuJoCo's C functions called through ``table`` (:mod:`resadapt.sim.mujoco_c`).

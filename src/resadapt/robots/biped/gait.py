@@ -23,11 +23,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from resadapt._compiled import keyed_njit
 from resadapt.control.bezier import bezier_eval
 from resadapt.robots.biped import constants as C
+
+# the files this module's kernels compile in (their disk cache key: resadapt._compiled)
+SOURCES = ("robots/biped/gait.py", "robots/biped/constants.py", "control/bezier.py")
+_kernel = keyed_njit(*SOURCES)
 
 S_MIN, S_MAX = -0.1, 1.1
 
@@ -93,7 +97,7 @@ def load_gait(name: str = "reference") -> Gait:
     return Gait.from_json(C.load_json(files[name]), name)
 
 
-@numba.njit(cache=True)
+@_kernel
 def output_kernel(q, qd, stance, alpha, theta_start, theta_end, y, dy, jac_y, jdot_qd, work):
     """Fill y, dy (4), J_y (4x7), Jdot_y qd (4); return (s, sdot). ``work``: 3 x 4 scratch."""
     if stance == 0:
@@ -128,7 +132,7 @@ def output_kernel(q, qd, stance, alpha, theta_start, theta_end, y, dy, jac_y, jd
 _A_LAST, _A_EST, _A_HAVE_LAST, _A_HAVE_EST, _A_GAP, _A_SIZE = 0, 4, 8, 9, 10, 11
 
 
-@numba.njit(cache=True)
+@_kernel
 def difference_kernel(v, fresh, dt, tau, state):
     """One step of :class:`resadapt.learning.FiniteDifferenceAccel` on a flat ``state``.
 
@@ -166,7 +170,7 @@ def difference_kernel(v, fresh, dt, tau, state):
     return True
 
 
-@numba.njit(cache=True)
+@_kernel
 def outputs_kernel(q, qd, stance, fresh, alpha, params, eta, jac_y, jdot_qd, accel_state,
                    work):
     """:func:`output_kernel` into ``eta = [y; dy]``, then :func:`difference_kernel` on dy.
@@ -186,7 +190,7 @@ V_PARAMS, V_ETA, V_JAC_Y, V_JY_DQD, V_ACCEL, V_WORK = 0, 4, 12, 40, 44, 44 + _A_
 V_SIZE = V_WORK + 12
 
 
-@numba.njit(cache=True)
+@_kernel
 def outputs_ws_kernel(q, qd, stance, fresh, alpha, ws):
     """:func:`outputs_kernel` on the arrays of one workspace ``ws`` (layout ``V_*``)."""
     return outputs_kernel(q, qd, stance, fresh, alpha, ws[V_PARAMS:V_ETA], ws[V_ETA:V_JAC_Y],

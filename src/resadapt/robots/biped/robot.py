@@ -29,9 +29,9 @@ from __future__ import annotations
 import math
 
 import mujoco
-import numba
 import numpy as np
 
+from resadapt._compiled import keyed_njit
 from resadapt.robots.biped import constants as C
 from resadapt.robots.biped.controller import BipedController, plant_parameters
 from resadapt.robots.biped.controller import build as build_controller
@@ -48,7 +48,11 @@ MIN_STEP_TIME_S = 0.1  # a touchdown sooner than this after the last one is not 
 SENSED_FIELDS = ("qpos", "qvel")  # what the controller reads of the plant (with the contacts)
 
 
-@numba.njit(cache=True)
+# the files this kernel compiles in (its disk cache key: resadapt._compiled)
+SOURCES = ("robots/biped/robot.py", "robots/biped/constants.py")
+
+
+@keyed_njit(*SOURCES)
 def state_fault(qpos, qvel, min_z, max_pitch):
     """0 if the state is upright, else why not: 1 non-finite, 2 hip below ``min_z`` [m],
     3 torso pitch beyond +-``max_pitch`` [rad] (checked in that order)."""

@@ -33,11 +33,15 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from resadapt._compiled import keyed_njit
 from resadapt.robots.biped import constants as C
 from resadapt.sim.faults import SensorSnapshot
+
+# the files this module's kernels compile in (their disk cache key: resadapt._compiled)
+SOURCES = ("robots/biped/sensing.py", "robots/biped/constants.py")
+_kernel = keyed_njit(*SOURCES)
 
 # Standard deviations at sensor_noise = 1 (see module).
 ENCODER_COUNTS_PER_TURN = 2**14
@@ -56,7 +60,7 @@ JOINTS = slice(C.IPITCH + 1, C.NQ)  # the four actuated joints in qpos / qvel
 _N_SCALE, _N_DT, _N_DECAY, _N_PITCH, _N_ANGLE, _N_LAST, _N_SIZE = 0, 1, 2, 3, 4, 8, 12
 
 
-@numba.njit(cache=True)
+@_kernel
 def noise_kernel(qpos_in, qvel_in, qpos, qvel, z, st):
     """:meth:`EncoderImuNoise.read` after the draw ``z`` (6 standard normals): ``qpos``,
     ``qvel`` become the inputs plus this reading's noise; ``st`` (``_N_*``) carries the

@@ -4,17 +4,17 @@ the sources every A1 kernel compiles in.
 numba's disk cache checks only the time stamp of the file a cached kernel is defined in, and a
 kernel's machine code holds its callees' (and the constants it reads from other modules): an
 edit to ``kinematics.py`` would leave the cached ``estimator.exact_state``, and through it the
-controller's step, running the old leg kinematics in a developer's cache. Closure-cell keys
-(:mod:`resadapt._compiled`) fix that for a kernel defined in a factory; here every A1 kernel,
-wherever it is defined, adds :data:`FINGERPRINT` to its cache index key, so an edit to any
-file below recompiles them all (one compile of the A1's kernels, ~1 min, instead of stale code).
+controller's step, running the old leg kinematics in a developer's cache. The package's other
+kernels key each module's kernels on the files that module compiles in
+(:func:`resadapt._compiled.keyed_njit`); the A1's kernels, linked into each other along one
+chain, share one key instead: every A1 kernel, wherever it is defined, adds
+:data:`FINGERPRINT` to its cache index key, so an edit to any file below recompiles them all
+(one compile of the A1's kernels, ~1 min, instead of stale code).
 """
 
 from __future__ import annotations
 
-import numba
-
-from resadapt._compiled import sources_checksum
+from resadapt._compiled import keyed_dispatcher, sources_checksum
 
 # every file whose code or constants the A1's kernels compile in (their own files included:
 # one edit recompiles the whole chain, whose parts are linked into each other); of the
@@ -30,29 +30,8 @@ SOURCES = (
     "learning/accel.py", "learning/split.py", "sim/mujoco_c.py", "_compiled.py")
 FINGERPRINT = sources_checksum(*SOURCES)
 
-try:
-    from numba.core.caching import FunctionCache
-except ImportError:  # another numba layout: the plain disk cache (time stamps only)
-    FunctionCache = None
-
-
-if FunctionCache is not None:
-    class _KeyedCache(FunctionCache):
-        """numba's cache of one function, its index key extended by ``key``."""
-
-        def __init__(self, py_func, key: int):
-            self._key = key
-            super().__init__(py_func)
-
-        def _index_key(self, sig, codegen):
-            return (*super()._index_key(sig, codegen), self._key)
-
 
 def kernel(py_func, key: int | None = None):
     """``numba.njit(cache=True)(py_func)``, its cache entries keyed on ``key`` too (default
-    :data:`FINGERPRINT`): what ``Dispatcher.enable_caching`` installs, with the key added."""
-    dispatcher = numba.njit(py_func)
-    if FunctionCache is None or not hasattr(dispatcher, "_cache"):
-        return numba.njit(cache=True)(py_func)
-    dispatcher._cache = _KeyedCache(py_func, FINGERPRINT if key is None else int(key))
-    return dispatcher
+    :data:`FINGERPRINT`): :func:`resadapt._compiled.keyed_dispatcher`."""
+    return keyed_dispatcher(py_func, FINGERPRINT if key is None else int(key))
