@@ -7,6 +7,9 @@ Like river's ``check_estimator``: every learner of this package passes it in the
 new learner that passes it can stand in for ``SlidingWindowRidge`` in a robot. The learner
 given is never modified; the checks run on fresh instances built from its stored constructor
 arguments (so the learner needs none of its own samples to be checked).
+
+:func:`check_residual_step` does the same for the per-step object around a learner
+(``ResidualStep``, ``SplitResidualStep`` or one of their kind): its calls' argument contract.
 """
 
 from __future__ import annotations
@@ -17,7 +20,9 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-__all__ = ["check_learner"]
+from resadapt.errors import ShapeError
+
+__all__ = ["check_learner", "check_residual_step"]
 
 # What a learner must have (besides learn_one / predict_one / reset, which must be callable).
 ATTRIBUTES = ("weight", "bias", "n_samples", "ready", "n_inputs", "n_outputs")
@@ -284,3 +289,162 @@ def _check_pickle(learner, data: dict, name: str) -> None:
     if not _same_params(copy, learner):
         raise _Failed(f"{name}: pickle: the unpickled learner learns differently from the "
                       "original (state lost in the round trip)")
+
+
+# ------------------------------------------------------------------------ the residual step
+STEP_COUNTERS = ("learned", "refused", "skipped", "fallbacks", "gated", "shrunk")
+
+
+def check_residual_step(make: Callable[[], object], n_steps: int = 40, seed: int = 0) -> None:
+    """Check the argument contract of a residual step built by ``make()``; None when it holds.
+
+    Three steps from ``make`` run the same ``2 n_steps`` control steps (``update`` and
+    ``learn`` + ``correct`` in turn, each followed by ``hold``; some with ``ydd`` None, one with
+    a NaN label). Raises AssertionError on the first violated property:
+
+    1. misuse after ``n_steps`` steps (``update`` / ``learn`` / ``begin_update`` with a ydd of
+       another length, 2-D or not numbers; ``update`` / ``correct`` with a_bar or b_bar of
+       another shape; ``hold`` with u of another length, a scalar or a column) raises
+       ``ShapeError`` whose message names the expected and the given shape, and changes
+       nothing: the step that met it goes on exactly as the one that did not (the same
+       (a, b) bit for bit, the same counters, ``u_held``, ``a_res()``, ``b_res()``);
+    2. array-likes (lists, tuples, float32, Fortran-order and strided arrays of the same
+       numbers) give exactly what float64 arrays give.
+    """
+    steps = [make() for _ in range(3)]
+    ref, misused, alike = steps
+    name = _describe(ref)
+    m, d = int(ref.n_inputs), int(ref.n_outputs)
+    data = _step_data(m, d, 2 * n_steps, seed)
+    for t in range(n_steps):
+        _control_step(ref, data, t, _as_given)
+        _control_step(misused, data, t, _as_given)
+        _alike_step(alike, data, t, name)
+        _same_steps(ref, misused, f"{name}: control step {t}")
+        _same_steps(ref, alike, f"{name}: array-likes: control step {t}")
+    for what, call, shapes in _step_misuses(misused, data, n_steps, m, d):
+        try:
+            result = call()
+        except ShapeError as exc:
+            if not all(str(shape) in str(exc) for shape in shapes):
+                raise _Failed(f"{name}: wrong shapes: {what} raised {exc!r}, which does not "
+                              f"name the shapes {' and '.join(map(str, shapes))}") from exc
+        except Exception as exc:
+            raise _Failed(f"{name}: wrong shapes: {what} raised {exc!r}; expected "
+                          "resadapt.errors.ShapeError") from exc
+        else:
+            raise _Failed(f"{name}: wrong shapes: {what} returned {result!r}; expected "
+                          "resadapt.errors.ShapeError")
+        _same_steps(ref, misused, f"{name}: after {what}")
+    for t in range(n_steps, 2 * n_steps):
+        outs = [_control_step(ref, data, t, _as_given), _control_step(misused, data, t, _as_given),
+                _alike_step(alike, data, t, name)]
+        for other, out, what in ((misused, outs[1], "after the misuse calls"),
+                                 (alike, outs[2], "array-likes")):
+            if not all(np.array_equal(x, y, equal_nan=True)
+                       for x, y in zip(outs[0], out, strict=True)):
+                raise _Failed(f"{name}: {what}: control step {t} gives another (a, b)")
+            _same_steps(ref, other, f"{name}: {what}: control step {t}")
+
+
+def _step_data(m: int, d: int, n: int, seed: int) -> dict:
+    """Control steps of a plant ydd = a u + b off the nominal model by a fixed residual; float32
+    numbers (so a float32 copy is the same numbers)."""
+    rng = np.random.default_rng(seed)
+    a_bar = np.eye(d, m) + 0.2 * rng.normal(size=(n, d, m))
+    b_bar = rng.normal(size=(n, d))
+    a_res, b_res = 0.3 * rng.normal(size=(d, m)), 0.5 * rng.normal(size=d)
+    u = rng.normal(size=(n, m))
+    ydd = np.einsum("tij,tj->ti", a_bar + a_res, u) + b_bar + b_res
+    ydd[n // 4] = np.nan  # a non-finite label is data: refused, not an error
+    return {k: v.astype(np.float32).astype(np.float64) for k, v in
+            {"a_bar": a_bar, "b_bar": b_bar, "u": u, "ydd": ydd}.items()}
+
+
+def _as_given(x):
+    return x
+
+
+def _array_like(t: int) -> Callable[[np.ndarray], object]:
+    """The same numbers in another form, by step: list, tuple, float32, Fortran order,
+    strided view."""
+    forms = (lambda x: x.tolist(), lambda x: tuple(x.tolist()),
+             lambda x: x.astype(np.float32), lambda x: np.asfortranarray(x),
+             lambda x: np.repeat(x, 2, axis=-1)[..., ::2])
+    return forms[t % len(forms)]
+
+
+def _control_step(step, data: dict, t: int, form) -> tuple:
+    """One control step (the label of step t - 1's sample is ydd[t - 1]); the (a, b) used."""
+    ydd = None if t == 0 or t % 7 == 3 else form(data["ydd"][t - 1])
+    a_bar, b_bar = form(data["a_bar"][t]), form(data["b_bar"][t])
+    if t % 2 == 0:
+        a, b = step.update(ydd, a_bar, b_bar)
+    else:
+        step.learn(ydd)
+        a, b = step.correct(a_bar, b_bar)
+    out = (np.array(a), np.array(b))
+    step.hold(form(data["u"][t]))
+    return out
+
+
+def _alike_step(step, data: dict, t: int, name: str) -> tuple:
+    try:
+        return _control_step(step, data, t, _array_like(t))
+    except Exception as exc:
+        form = ("list", "tuple", "float32", "Fortran order", "strided view")[t % 5]
+        raise _Failed(f"{name}: array-likes: control step {t} with the arguments as {form} "
+                      f"raised {exc!r}; expected what float64 arrays give") from exc
+
+
+def _step_state(step) -> tuple:
+    return (tuple(int(getattr(step, c)) for c in STEP_COUNTERS), np.array(step.u_held),
+            np.array(step.a_res()), np.array(step.b_res()))
+
+
+def _same_steps(a, b, what: str) -> None:
+    (ca, ua, wa, ba), (cb, ub, wb, bb) = _step_state(a), _step_state(b)
+    if ca != cb:
+        raise _Failed(f"{what}: counters {dict(zip(STEP_COUNTERS, cb, strict=True))}, "
+                      f"expected {dict(zip(STEP_COUNTERS, ca, strict=True))}")
+    for label, x, y in (("u_held", ua, ub), ("a_res()", wa, wb), ("b_res()", ba, bb)):
+        if not np.array_equal(x, y, equal_nan=True):
+            raise _Failed(f"{what}: {label} differs")
+
+
+def _step_misuses(step, data: dict, t: int, m: int, d: int):
+    """(description, call, shapes its error must name) of each misuse at control step t."""
+    ydd, a_bar, b_bar = data["ydd"][t - 1], data["a_bar"][t], data["b_bar"][t]
+    u = data["u"][t]
+    bad_ydd = [np.ones(d + 1), np.ones((1, d))] + ([np.ones(d - 1)] if d > 1 else [])
+    bad_a = [np.ones((d, m + 1)), np.ones(d * m)] + ([np.ones((m, d))] if m != d else [])
+    bad_b = [np.ones(d + 1), np.ones((d, 1))]
+    bad_u = [np.ones(m + 1), np.float64(0.5), np.ones((m, 1))] + ([np.ones(1)] if m > 1 else [])
+    for y in bad_ydd:
+        shapes = ((d,), y.shape)
+        yield (f"update with ydd of shape {y.shape}",
+               lambda y=y: step.update(y, a_bar, b_bar), shapes)
+        yield f"learn with ydd of shape {y.shape}", lambda y=y: step.learn(y), shapes
+        if callable(getattr(step, "begin_update", None)):
+            yield (f"begin_update with ydd of shape {y.shape}",
+                   lambda y=y: step.begin_update(y), shapes)
+        yield (f"update with ydd {y.tolist()!r} (a list)",
+               lambda y=y: step.update(y.tolist(), a_bar, b_bar), shapes)
+    yield "update with ydd 'abc'", lambda: step.update("abc", a_bar, b_bar), ((d,),)
+    for x in bad_a:
+        shapes = ((d, m), x.shape)
+        yield (f"update with a_bar of shape {x.shape}",
+               lambda x=x: step.update(ydd, x, b_bar), shapes)
+        yield f"correct with a_bar of shape {x.shape}", lambda x=x: step.correct(x, b_bar), shapes
+    for x in bad_b:
+        shapes = ((d,), x.shape)
+        yield (f"update with b_bar of shape {x.shape}",
+               lambda x=x: step.update(ydd, a_bar, x), shapes)
+        yield f"correct with b_bar of shape {x.shape}", lambda x=x: step.correct(a_bar, x), shapes
+    for x in bad_u:
+        shape = np.shape(x)
+        yield f"hold with u of shape {shape}", lambda x=x: step.hold(x), ((m,), shape)
+        yield (f"hold with u {np.asarray(x).tolist()!r} (a list)",
+               lambda x=x: step.hold(np.asarray(x).tolist()), ((m,), shape))
+    yield "hold with u None", lambda: step.hold(None), ((m,),)
+    del u

@@ -36,7 +36,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from resadapt.errors import ConfigError, ShapeError
-from resadapt.learning._common import as_array, as_vector, load_kernels
+from resadapt.learning._common import F64, load_kernels
 from resadapt.learning._step_layout import (
     CHECK_HURWITZ,
     CHECK_NONE,
@@ -48,6 +48,8 @@ from resadapt.learning._step_layout import (
 from resadapt.learning.step import ResidualStep
 
 __all__ = ["SplitResidualStep", "row_orders"]
+
+_ND = np.ndarray
 
 # The head of the split's float workspace (counters and this step's outcome; the kernels in
 # _split_kernels read and write it). The counters are the split's, over all groups: a sample is
@@ -247,18 +249,22 @@ class SplitResidualStep:
             if step.learner is not learner:
                 self._bind()
                 break
+        first = self._first
+        # the arguments' check (ResidualStep._checked), written out for the common case
+        if not (ydd.__class__ is _ND and a_bar.__class__ is _ND and b_bar.__class__ is _ND
+                and F64 is ydd.dtype is a_bar.dtype is b_bar.dtype
+                and ydd.shape == first._shape_y and a_bar.shape == first._shape_a
+                and b_bar.shape == first._shape_y and ydd.flags.c_contiguous
+                and a_bar.flags.c_contiguous and b_bar.flags.c_contiguous):
+            ydd, a_bar, b_bar = first._checked("update", ydd, a_bar, b_bar)
         fused = self._fused
         if fused is None:
             return self._update_numpy(ydd, a_bar, b_bar, fresh, usable)
-        label = self._first.begin_update(ydd, fresh, usable)
+        label = first._begin(ydd, fresh, usable)
         for step in self._others:
-            step.begin_update(ydd, fresh, usable)
-        if (label.__class__ is not np.ndarray or a_bar.__class__ is not np.ndarray
-                or b_bar.__class__ is not np.ndarray):  # lists: as float arrays
-            label, a_bar, b_bar = (np.ascontiguousarray(x, dtype=float)
-                                   for x in (label, a_bar, b_bar))
+            step._begin(ydd, fresh, usable)
         ok = fused(label, a_bar, b_bar, self._wss, self._fs, self._ss, self._sw)
-        if ok < 0:
+        if ok < 0:  # checked above: a group's window of other sizes than its step's
             raise self._shape_error(label, a_bar, b_bar)
         return self.a, self.b
 
@@ -269,14 +275,13 @@ class SplitResidualStep:
 
     def _update_numpy(self, ydd, a_bar, b_bar, fresh, usable):
         """The numpy twin of the compiled step: each group's own ``update`` on its rows."""
-        d, m = self._d, self._m
-        a_bar, b_bar, ydd = self._checked(ydd, a_bar, b_bar)
+        m = self._m
         seen = self._counters()
         perm = self._perm
         for k, step in enumerate(self.steps):
             np.take(a_bar, perm[k], axis=0, out=self._a_bar_g[k])
             np.take(b_bar, perm[k], out=self._b_bar_g[k])
-            acc = None if ydd is None else np.take(ydd[:d], perm[k], out=self._ydd_g[k])
+            acc = None if ydd is None else np.take(ydd, perm[k], out=self._ydd_g[k])
             step.update(acc, self._a_bar_g[k], self._b_bar_g[k], fresh, usable)
         self._count(seen)
         self._assemble(a_bar, m)
@@ -284,13 +289,11 @@ class SplitResidualStep:
 
     def learn(self, ydd, fresh: bool = True, usable: bool = True) -> bool:
         """Every group labels its rows of the held sample and learns them; True if every group
-        learned it (see the counters)."""
-        d = self._d
-        if ydd is not None:
-            ydd = as_vector(ydd, d, "ydd") if np.ndim(ydd) != 1 or len(ydd) < d else ydd
+        learned it (see the counters). ``ydd`` is checked as in :meth:`update`."""
+        ydd = self._checked("learn", ydd)[0]
         seen = self._counters()
         for k, step in enumerate(self.steps):
-            acc = None if ydd is None else np.take(ydd[:d], self._perm[k], out=self._ydd_g[k])
+            acc = None if ydd is None else np.take(ydd, self._perm[k], out=self._ydd_g[k])
             step.learn(acc, fresh, usable)
         self._count(seen)
         return bool(self._q[Q_LEARNED_NOW])
@@ -298,7 +301,7 @@ class SplitResidualStep:
     def correct(self, a_bar: np.ndarray, b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every group's corrected rows, assembled, floored and gain-checked (as ``update``
         after ``learn``)."""
-        a_bar, b_bar, _ = self._checked(None, a_bar, b_bar)
+        _, a_bar, b_bar = self._checked("correct", None, a_bar, b_bar)
         for k, step in enumerate(self.steps):
             np.take(a_bar, self._perm[k], axis=0, out=self._a_bar_g[k])
             np.take(b_bar, self._perm[k], out=self._b_bar_g[k])
@@ -306,19 +309,10 @@ class SplitResidualStep:
         self._assemble(a_bar, self._m)
         return self.a, self.b
 
-    def _checked(self, ydd, a_bar, b_bar):
-        d, m = self._d, self._m
-        try:
-            if a_bar.__class__ is not np.ndarray or a_bar.shape != (d, m):
-                a_bar = as_array(a_bar, (d, m), "a_bar")
-            if b_bar.__class__ is not np.ndarray or b_bar.shape != (d,):
-                b_bar = as_vector(b_bar, d, "b_bar")
-            if ydd is not None and (ydd.__class__ is not np.ndarray or ydd.ndim != 1
-                                    or ydd.shape[0] < d):
-                ydd = as_vector(ydd, d, "ydd")
-        except ShapeError:
-            raise self._shape_error(ydd, a_bar, b_bar) from None
-        return a_bar, b_bar, ydd
+    def _checked(self, method, ydd, a_bar=None, b_bar=None):
+        """As :meth:`ResidualStep._checked` (every group's step has the split's shapes): the
+        arguments as float64 C arrays, or ShapeError before any group changes."""
+        return self.steps[0]._checked(method, ydd, a_bar, b_bar)
 
     def _counters(self) -> list[tuple[int, int, int, int, int]]:
         return [(s.learned, s.refused, s.skipped, s.gated, s.shrunk) for s in self.steps]
@@ -362,7 +356,8 @@ class SplitResidualStep:
             a[:] = a_bar
 
     def hold(self, u) -> None:
-        """The input u (m,) this step applied, held by every group."""
+        """The input u (m,) this step applied, held by every group (checked as in
+        ResidualStep.hold by the first group, before any group holds it)."""
         for step in self.steps:
             step.hold(u)
 

@@ -22,7 +22,7 @@ from collections.abc import Callable
 import numpy as np
 
 from resadapt.errors import ConfigError, ShapeError
-from resadapt.learning._common import as_array, as_vector, load_kernels, positive_int
+from resadapt.learning._common import F64, as_vector, load_kernels, positive_int
 from resadapt.learning._layout import (
     F_RIDGE,
     F_RIDGE_BIAS,
@@ -97,6 +97,7 @@ __all__ = ["GATE_REFUSED", "GATE_SHRUNK", "GATE_USED", "GainCheck", "HurwitzGain
            "MovingAverage", "ResidualStep", "SymmetricGainCheck", "trust_options"]
 
 GainCheck = Callable[[np.ndarray, np.ndarray], bool]
+_ND = np.ndarray
 
 # The innovation scale: averaged over this many samples first, then a running mean with this
 # half-life in samples (a window's worth at the paper's k = 100: slower than a push, faster
@@ -356,6 +357,8 @@ class ResidualStep:
         self._pred = np.zeros(d)
         self._no_ydd = np.zeros(d)
         self._pending = 0  # 1 after hold(): the forming sample becomes the held one
+        # the shapes every call checks its arguments against (see update)
+        self._shape_y, self._shape_a, self._shape_u = (d,), (d, m), (m,)
         self._table = np.zeros(T_SIZE, dtype=np.int64)  # see _bind
         # the inputs of the last n + 2 holds, newest last (only with an input lag)
         self._lag = None
@@ -423,23 +426,40 @@ class ResidualStep:
         """After a compiled update: when the caller passed these same arrays last time too (a
         controller's own buffers, filled in place), point the address table at them, so that
         later updates with them are one call of one argument. The step keeps them referenced
-        (alive, and their memory unmoved: numpy refuses to resize a referenced array)."""
+        (alive, and their memory unmoved: numpy refuses to resize a referenced array).
+
+        The arrays come checked (float64, C order, the step's shapes: :meth:`_checked`); one
+        the check had to convert is a new array every call, so it is never seen twice and
+        never bound (the table must not point at a temporary copy)."""
         seen = self._seen
         if seen is None or ydd is not seen[0] or a_bar is not seen[1] or b_bar is not seen[2]:
             self._seen = (ydd, a_bar, b_bar)
-            return
-        if ydd.__class__ is not np.ndarray or a_bar.__class__ is not np.ndarray or (
-                b_bar.__class__ is not np.ndarray):
-            return
-        if any(x.dtype != np.float64 or not x.flags.c_contiguous for x in seen) or (
-                ydd.ndim != 1 or ydd.shape[0] < self._r or a_bar.shape != (self._d, self._m)
-                or b_bar.shape != (self._d,)):
             return
         table = self._table
         table[T_YDD] = ydd.ctypes.data
         table[T_A_BAR] = a_bar.ctypes.data
         table[T_B_BAR] = b_bar.ctypes.data
         self._bound = seen
+
+    def _checked(self, method: str, ydd, a_bar=None, b_bar=None):
+        """``(ydd, a_bar, b_bar)`` as float64 C arrays of shapes (d,), (d, m), (d,), before any
+        state changes; ShapeError naming the call, the argument, the expected and the given
+        shape. ``ydd`` None stays None (no estimate yet); ``a_bar`` None: only ydd is checked.
+        Arrays that are already what the kernels take pass unchanged (one test each); others
+        are converted as ``np.asarray(x, dtype=float, order="C")`` does (lists, tuples, other
+        dtypes, strided views), so they give the numbers the equal float64 array gives."""
+        if ydd is not None and not (ydd.__class__ is np.ndarray and ydd.dtype is F64
+                                    and ydd.shape == self._shape_y and ydd.flags.c_contiguous):
+            ydd = _as_f64(ydd, self._shape_y, method, "ydd")
+        if a_bar is None:
+            return ydd, None, None
+        if not (a_bar.__class__ is np.ndarray and a_bar.dtype is F64
+                and a_bar.shape == self._shape_a and a_bar.flags.c_contiguous):
+            a_bar = _as_f64(a_bar, self._shape_a, method, "a_bar")
+        if not (b_bar.__class__ is np.ndarray and b_bar.dtype is F64
+                and b_bar.shape == self._shape_y and b_bar.flags.c_contiguous):
+            b_bar = _as_f64(b_bar, self._shape_y, method, "b_bar")
+        return ydd, a_bar, b_bar
 
     def _refit(self) -> None:
         """Excitation and own fit from the learner's window as it is now."""
@@ -480,7 +500,19 @@ class ResidualStep:
                usable: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`learn` then :meth:`correct` in one call, the corrected (a, b) of this step;
         for a compiled sliding window, one compiled call. ``learned_now`` says whether the held
-        sample was learned, ``fallback`` whether the gain check failed."""
+        sample was learned, ``fallback`` whether the gain check failed.
+
+        Arguments, as in every call of the step (``learn``, ``correct``, ``hold``,
+        ``begin_update``): ``ydd`` (d,) or None, ``a_bar`` (d, m), ``b_bar`` (d,). Anything
+        numpy reads as a float64 array of that shape is accepted (lists, tuples, float32 or
+        int arrays, strided views: converted, the same numbers as the equal float64 array);
+        another shape raises :class:`~resadapt.errors.ShapeError` naming the expected and the
+        given shape, before anything changes (the held sample, the counters, the learner).
+        Non-finite values are data, not misuse: the sample is refused (``refused``).
+
+        The same three float64 C arrays given twice in a row (a controller's buffers, filled
+        in place) are bound: from then on a call with them is one identity test and one
+        compiled call, checked when they were bound."""
         bound = self._bound
         if bound is not None and ydd is bound[0] and a_bar is bound[1] and b_bar is bound[2]:
             # the arrays of the address table (see _bind): begin_update, then one call
@@ -490,35 +522,38 @@ class ResidualStep:
             self._pending = 0
             self._bound_kernel(self._table)  # shapes checked when bound
             return self.a, self.b
+        # the arguments' check (see _checked), written out for the common case: arrays that
+        # are already what the kernels take
+        if not (ydd.__class__ is _ND and a_bar.__class__ is _ND and b_bar.__class__ is _ND
+                and F64 is ydd.dtype is a_bar.dtype is b_bar.dtype
+                and ydd.shape == self._shape_y and a_bar.shape == self._shape_a
+                and b_bar.shape == self._shape_y and ydd.flags.c_contiguous
+                and a_bar.flags.c_contiguous and b_bar.flags.c_contiguous):
+            ydd, a_bar, b_bar = self._checked("update", ydd, a_bar, b_bar)
         fused = self._fused
         if fused is None:
             if self._lag is not None and self._lag_count < self._lag_needed:
                 usable = False
-            self.learn(ydd, fresh, usable)
-            return self.correct(a_bar, b_bar)
-        label = self.begin_update(ydd, fresh, usable)
-        ws = self._ws
-        try:
-            ok = fused(label, a_bar, b_bar, ws, self._f, self._s)
-        except TypeError:  # not float64 arrays: lists, other dtypes, non-contiguous
-            label = np.ascontiguousarray(label, dtype=float)
-            ok = fused(label, np.ascontiguousarray(a_bar, dtype=float),
-                       np.ascontiguousarray(b_bar, dtype=float), ws, self._f, self._s)
-        if ok < 0:
-            raise ShapeError(
-                f"update expects ydd of shape ({self._d},) (at least {self._r} entries), a_bar "
-                f"({self._d}, {self._m}), b_bar ({self._d},); got {np.shape(label)}, "
-                f"{np.shape(a_bar)}, {np.shape(b_bar)}")
-        if ydd is not None:
-            self._bind(ydd, a_bar, b_bar)
+            self._learn(ydd, fresh, usable)
+            return self._correct(a_bar, b_bar)
+        if ydd is None:
+            self._begin(None, fresh, usable)
+            fused(self._no_ydd, a_bar, b_bar, self._ws, self._f, self._s)
+            return self.a, self.b
+        if self._lag is not None and self._lag_count < self._lag_needed:
+            usable = False
+        self._ws[P_EVENT] = _EVENTS[fresh][usable][1][self._pending]
+        self._pending = 0
+        fused(ydd, a_bar, b_bar, self._ws, self._f, self._s)  # shapes checked: returns 0
+        self._bind(ydd, a_bar, b_bar)
         return self.a, self.b
 
     def compiled_update(self):
         """``(kernel, ws, f, s)`` when this step's :meth:`update` is one compiled call, else
-        None: ``kernel(ydd, a_bar, b_bar, ws, f, s)`` (float64 arrays; returns < 0 on a shape
-        error) is that call, so a robot's own compiled step can make it inside its kernel.
-        Call :meth:`begin_update` first each step; the arrays stay valid until
-        :meth:`set_learner`."""
+        None: ``kernel(ydd, a_bar, b_bar, ws, f, s)`` (float64 C arrays; returns < 0 on a
+        shape error, having changed nothing) is that call, so a robot's own compiled step can
+        make it inside its kernel. Call :meth:`begin_update` first each step and pass the label
+        it returns; the arrays stay valid until :meth:`set_learner`."""
         if self._fused is None:
             return None
         return self._fused, self._ws, self._f, self._s
@@ -526,7 +561,15 @@ class ResidualStep:
     def begin_update(self, ydd, fresh: bool = True, usable: bool = True) -> np.ndarray:
         """The Python part of a compiled :meth:`update`: records in ``ws`` what this step's
         sample is (fresh, usable, labelled; a hold since the last step) and returns the label
-        array the kernel takes (``ydd``, or zeros when there is no estimate yet)."""
+        array the kernel takes (``ydd`` as a float64 C array, or zeros when there is no
+        estimate yet). ``ydd`` is checked as in :meth:`update`, before anything is recorded."""
+        if ydd is not None and not (ydd.__class__ is np.ndarray and ydd.dtype is F64
+                                    and ydd.shape == self._shape_y and ydd.flags.c_contiguous):
+            ydd = _as_f64(ydd, self._shape_y, "begin_update", "ydd")
+        return self._begin(ydd, fresh, usable)
+
+    def _begin(self, ydd, fresh, usable) -> np.ndarray:
+        """:meth:`begin_update` on a checked ``ydd``."""
         if self._lag is not None and self._lag_count < self._lag_needed:
             usable = False
         have = ydd is not None
@@ -540,8 +583,14 @@ class ResidualStep:
         ``fresh``: this step's sensor reading is new (not a held one after a fault); a label
         whose difference spans a held reading is skipped (``skipped``). ``usable`` False: the
         sample is dropped without counting (e.g. the hold-off after a biped's impact).
-        ``ydd`` None: no acceleration estimate exists yet (dropped, not counted).
+        ``ydd`` None: no acceleration estimate exists yet (dropped, not counted). ``ydd`` is
+        checked as in :meth:`update` (also when the sample is dropped), before anything changes.
         """
+        ydd = self._checked("learn", ydd)[0]
+        return self._learn(ydd, fresh, usable)
+
+    def _learn(self, ydd, fresh, usable) -> bool:
+        """:meth:`learn` on a checked ``ydd``."""
         self._take_held()
         p = self._p
         p[P_LEARNED_NOW] = 0.0
@@ -567,8 +616,6 @@ class ResidualStep:
             return False
         if ydd is None:
             return False
-        if ydd.__class__ is not np.ndarray or ydd.ndim != 1 or ydd.shape[0] < self._r:
-            ydd = as_vector(ydd, self._d, "ydd")
         if self._avg_u is not None:
             # label = ydd - mean prediction: the mean input u, and b_bar chosen so that
             # a_bar u + b_bar is the mean prediction
@@ -595,11 +642,13 @@ class ResidualStep:
 
     def correct(self, a_bar: np.ndarray, b_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The corrected model (a, b) for this step, gain-checked (arrays owned by the step,
-        valid until the next call); also keeps a_bar, b_bar as this step's sample."""
-        if a_bar.__class__ is not np.ndarray or a_bar.shape != (self._d, self._m):
-            a_bar = as_array(a_bar, (self._d, self._m), "a_bar")
-        if b_bar.__class__ is not np.ndarray or b_bar.shape != (self._d,):
-            b_bar = as_vector(b_bar, self._d, "b_bar")
+        valid until the next call); also keeps a_bar, b_bar as this step's sample. ``a_bar``
+        (d, m), ``b_bar`` (d,) are checked as in :meth:`update`, before anything changes."""
+        _, a_bar, b_bar = self._checked("correct", None, a_bar, b_bar)
+        return self._correct(a_bar, b_bar)
+
+    def _correct(self, a_bar, b_bar) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`correct` on checked arrays."""
         self._take_held()
         weight, bias = self._parameters()
         keep_a, keep_b = self._forming
@@ -619,14 +668,24 @@ class ResidualStep:
 
     def hold(self, u) -> None:
         """The input u (m,) this step applied: with this step's a_bar, b_bar (from
-        :meth:`correct` or :meth:`update`), the sample the next step labels."""
-        try:
-            if self._lag is None:
+        :meth:`correct` or :meth:`update`), the sample the next step labels. ``u`` is anything
+        numpy reads as m numbers (a list, another dtype: the same values as the equal float64
+        array); another shape raises ShapeError before anything changes."""
+        lag = self._lag
+        if lag is None and self._m > 1:
+            try:
+                if len(u) != self._m:  # one test: numpy would broadcast a (1,) u silently
+                    raise ValueError
                 self.u_held[...] = u  # [...] costs about half of [:] on a small array
+            except (TypeError, ValueError):  # a scalar, another length, a column, not numbers
+                _as_f64(u, self._shape_u, "hold", "u")  # raises, naming the shapes
+                raise
+        else:  # (m = 1: numpy would take a (1, 1) u for a (1,) one)
+            u = _as_f64(u, self._shape_u, "hold", "u")
+            if lag is None:
+                self.u_held[...] = u
             else:
                 self._hold_lagged(u)
-        except ValueError:
-            raise ShapeError(f"hold expects u of shape ({self._m},), got {np.shape(u)}") from None
         self._pending = 1
 
     def _hold_lagged(self, u) -> None:
@@ -817,6 +876,25 @@ def _non_negative(name: str, value) -> float:
     if not (0.0 <= x < math.inf):
         raise ConfigError(f"{name} must be a finite number >= 0 (0 = off), got {value!r}")
     return x
+
+
+def _as_f64(x, shape: tuple[int, ...], method: str, name: str) -> np.ndarray:
+    """``x`` as a float64 C array of exactly ``shape`` (converted as ``np.asarray(x,
+    dtype=float, order="C")``); ShapeError naming ``method``, ``name``, the expected and the
+    given shape (or what could not be read as numbers)."""
+    try:
+        out = np.asarray(x, dtype=np.float64, order="C")
+    except (TypeError, ValueError):
+        raise ShapeError(f"{method}: {name} must be numbers of shape {shape}, got "
+                         f"{type(x).__name__} {_short(x)}") from None
+    if out.shape != shape:
+        raise ShapeError(f"{method}: {name} must have shape {shape}, got {out.shape}")
+    return out
+
+
+def _short(x) -> str:
+    text = repr(x)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 # ------------------------------------------------------------------ numpy twins of the kernels
