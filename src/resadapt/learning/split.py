@@ -103,7 +103,9 @@ class SplitResidualStep:
     rows, the gate state refused / shrunk when some group's is), the counters ``learned``,
     ``refused``, ``skipped``, ``rejected_samples``, ``gated``, ``shrunk``, ``fallbacks``
     (see the workspace head), ``fallback``, ``ready`` (every group's model is a fit).
-    ``backend="numpy"`` forces the numpy twin.
+    ``backend="numpy"`` forces the numpy twin. The arguments are checked as ResidualStep's
+    (:meth:`ResidualStep.update <resadapt.learning.step.ResidualStep.update>`): array-likes
+    converted, any other shape ShapeError before any group changes.
     """
 
     def __init__(self, steps: Sequence[ResidualStep], groups: Sequence[Sequence[int]],
