@@ -204,3 +204,47 @@ def test_an_edit_to_a_callee_file_compiles_the_caller_anew(tmp_path):
     os.utime(callee, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
     assert run() == (6.0, 0)  # the new constant: compiled anew, not the cached old code
     assert run() == (6.0, 1)
+
+
+@pytest.mark.slow
+def test_an_edit_to_the_layout_reaches_the_cached_step_update(tmp_path):
+    """The real chain: the residual step's fused update (``_step_kernels``) reads the window
+    kernels' constants (``_layout.MAX_ABS``, the sample bound). In a package copy with a warm
+    cache, that bound cut to 1e-3 refuses every sample at once (a plain cache=True update kept
+    learning with the old bound: measured, docs/results/cachekey.md)."""
+    package = tmp_path / "src" / "resadapt"
+    shutil.copytree(PACKAGE, package, ignore=shutil.ignore_patterns("__pycache__"))
+    script = tmp_path / "probe.py"
+    script.write_text(textwrap.dedent("""
+        import numpy as np
+        from resadapt.learning.step import ResidualStep
+        from resadapt.learning.window import SlidingWindowRidge
+
+        step = ResidualStep(SlidingWindowRidge(2, 2, window=12, ridge=1e-2), 2, 2)
+        assert step._fused is not None
+        rng = np.random.default_rng(3)
+        ydd = None
+        for t in range(40):
+            a_bar = np.eye(2) + 0.2 * rng.normal(0, 1, (2, 2))
+            b_bar = rng.normal(0, 1, 2)
+            step.update(ydd, a_bar, b_bar)
+            u = rng.normal(0, 2, 2)
+            step.hold(u)
+            ydd = 1.5 * a_bar @ u + b_bar
+        print(step.learned)
+        """))
+    env = dict(os.environ, PYTHONPATH=str(tmp_path / "src"),
+               NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+
+    def learned():
+        return int(subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                                  text=True, check=True).stdout.split()[-1])
+
+    assert learned() == 39
+    layout = package / "learning" / "_layout.py"
+    text = layout.read_text()
+    assert "MAX_ABS = 1e150\n" in text
+    layout.write_text(text.replace("MAX_ABS = 1e150\n", "MAX_ABS = 1e-3\n"))
+    stat = layout.stat()
+    os.utime(layout, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    assert learned() == 0
