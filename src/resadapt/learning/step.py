@@ -368,6 +368,8 @@ class ResidualStep:
             # holds needed before a held sample's interval lies inside the run
             self._lag_needed = n_lag + 1 + (self._lag[1] > 0.0)
             self._lag_count = 0
+        # hold's one-test path (see hold): not with a lag, nor for m = 1 (a (1, 1) u passes it)
+        self._hold_len = m if m > 1 and self._lag is None else -1
         self.set_learner(learner)
         if self._own_fit and self._window is None:
             raise ConfigError("excitation_floor and warm_start need a sliding-window learner "
@@ -536,16 +538,22 @@ class ResidualStep:
                 usable = False
             self._learn(ydd, fresh, usable)
             return self._correct(a_bar, b_bar)
+        pending = self._pending
         if ydd is None:
             self._begin(None, fresh, usable)
-            fused(self._no_ydd, a_bar, b_bar, self._ws, self._f, self._s)
-            return self.a, self.b
-        if self._lag is not None and self._lag_count < self._lag_needed:
-            usable = False
-        self._ws[P_EVENT] = _EVENTS[fresh][usable][1][self._pending]
-        self._pending = 0
-        fused(ydd, a_bar, b_bar, self._ws, self._f, self._s)  # shapes checked: returns 0
-        self._bind(ydd, a_bar, b_bar)
+            ok = fused(self._no_ydd, a_bar, b_bar, self._ws, self._f, self._s)
+        else:
+            if self._lag is not None and self._lag_count < self._lag_needed:
+                usable = False
+            self._ws[P_EVENT] = _EVENTS[fresh][usable][1][pending]
+            self._pending = 0
+            ok = fused(ydd, a_bar, b_bar, self._ws, self._f, self._s)
+        if ok < 0:  # not after the check above; the kernel changed nothing, nor does this
+            self._pending = pending
+            raise ShapeError(f"update: the compiled step refused ydd {np.shape(ydd)}, a_bar "
+                             f"{a_bar.shape}, b_bar {b_bar.shape}")
+        if ydd is not None:
+            self._bind(ydd, a_bar, b_bar)
         return self.a, self.b
 
     def compiled_update(self):
@@ -671,21 +679,20 @@ class ResidualStep:
         :meth:`correct` or :meth:`update`), the sample the next step labels. ``u`` is anything
         numpy reads as m numbers (a list, another dtype: the same values as the equal float64
         array); another shape raises ShapeError before anything changes."""
-        lag = self._lag
-        if lag is None and self._m > 1:
-            try:
-                if len(u) != self._m:  # one test: numpy would broadcast a (1,) u silently
-                    raise ValueError
+        try:
+            # one test: numpy would broadcast a (1,) u silently (without a lag and for m > 1;
+            # otherwise _hold_len is -1 and every u takes the checked path)
+            if len(u) == self._hold_len:
                 self.u_held[...] = u  # [...] costs about half of [:] on a small array
-            except (TypeError, ValueError):  # a scalar, another length, a column, not numbers
-                _as_f64(u, self._shape_u, "hold", "u")  # raises, naming the shapes
-                raise
-        else:  # (m = 1: numpy would take a (1, 1) u for a (1,) one)
-            u = _as_f64(u, self._shape_u, "hold", "u")
-            if lag is None:
-                self.u_held[...] = u
-            else:
-                self._hold_lagged(u)
+                self._pending = 1
+                return
+        except (TypeError, ValueError):  # a scalar, a column, not numbers: the checked path
+            pass
+        u = _as_f64(u, self._shape_u, "hold", "u")  # raises on any other shape
+        if self._lag is None:
+            self.u_held[...] = u
+        else:
+            self._hold_lagged(u)
         self._pending = 1
 
     def _hold_lagged(self, u) -> None:
