@@ -5,14 +5,16 @@
 
 ``--compare``: runs this script under ``PYTHONPATH=REF/src`` and under this tree's ``src`` in
 turn, ``rounds`` times each (one sitting, so a busy machine slows both alike), and prints each
-case's ratio this tree / REF over the rounds' minima. Cases (6 x 6 model, window 100, the
+case's ratio this tree / REF of the rounds' medians. Cases (6 x 6 model, window 100, the
 symmetric gain check, 3000 steps, the best of 5 passes after a warm pass, the loop's own
 array fills subtracted):
 
 - ``bound``: the caller's arrays filled in place (the step binds them: one call);
 - ``fresh``: new arrays every call (the arm's pattern: each call is checked);
 - ``numpy``: the numpy backend, bound pattern;
-- ``split``: a two-group SplitResidualStep (5 + 1 rows), compiled, bound pattern.
+- ``split``: a two-group SplitResidualStep (5 + 1 rows), compiled, bound pattern;
+- ``update_call``, ``hold_call``: one bound ``update`` and one ``hold`` alone (timeit, the same
+  arrays every call, best of 7).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import os
 import subprocess
 import sys
 import time
+import timeit
 from pathlib import Path
 
 import numpy as np
@@ -104,7 +107,21 @@ def measure() -> dict[str, float]:
         run(step, data)  # warm: compiled, window full
         out[name] = min(run(step, data) for _ in range(5))
     in_place, fresh = min(_loop_cost(data) for _ in range(5))
-    return {k: 1e6 * (v - (fresh if k == "fresh" else in_place)) / N for k, v in out.items()}
+    out = {k: 1e6 * (v - (fresh if k == "fresh" else in_place)) / N for k, v in out.items()}
+    out.update(_calls(_cases()["bound"][0](), data))
+    return out
+
+
+def _calls(step, data) -> dict[str, float]:
+    """One bound ``update`` and one ``hold`` alone, the same arrays repeated [us]."""
+    y, a, b, u = data[0][0].copy(), data[1][0].copy(), data[2][0].copy(), data[3][0].copy()
+    for _ in range(300):
+        step.update(y, a, b)
+        step.hold(u)
+    n = 100_000
+    return {"update_call": 1e6 * min(timeit.repeat(lambda: step.update(y, a, b), number=n,
+                                                   repeat=7)) / n,
+            "hold_call": 1e6 * min(timeit.repeat(lambda: step.hold(u), number=n, repeat=7)) / n}
 
 
 def compare(ref_src: str, rounds: int) -> dict:
@@ -116,10 +133,13 @@ def compare(ref_src: str, rounds: int) -> dict:
             line = subprocess.run([sys.executable, __file__], env=env, check=True,
                                   capture_output=True, text=True).stdout.strip().splitlines()[-1]
             runs[side].append(json.loads(line))
-    best = {side: {k: min(r[k] for r in rs) for k in rs[0]} for side, rs in runs.items()}
-    return {"rounds": runs, "min_us": best,
-            "ratio_this_over_ref": {k: round(best["this"][k] / best["ref"][k], 3)
-                                    for k in best["ref"]}}
+    # the median over rounds: each round's figure is a best of 5 minus the loop's own cost,
+    # and a slow measure of that cost makes one round's figure low
+    mid = {side: {k: float(np.median([r[k] for r in rs])) for k in rs[0]}
+           for side, rs in runs.items()}
+    return {"rounds": runs, "median_us": mid,
+            "ratio_this_over_ref": {k: round(mid["this"][k] / mid["ref"][k], 3)
+                                    for k in mid["ref"]}}
 
 
 def main() -> None:
