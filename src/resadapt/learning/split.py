@@ -36,7 +36,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from resadapt.errors import ConfigError, ShapeError
-from resadapt.learning._common import F64, load_kernels
+from resadapt.learning._common import load_kernels
 from resadapt.learning._step_layout import (
     CHECK_HURWITZ,
     CHECK_NONE,
@@ -45,11 +45,20 @@ from resadapt.learning._step_layout import (
     GATE_SHRUNK,
     GATE_USED,
 )
-from resadapt.learning.step import ResidualStep
+from resadapt.learning.step import ResidualStep, kernel_ready
 
 __all__ = ["SplitResidualStep", "row_orders"]
 
-_ND = np.ndarray
+
+def _begin(step: ResidualStep, ydd, fresh: bool, usable: bool):
+    """A group's ``begin_update`` on the split's checked ``ydd``: the group's own hook when a
+    tool or test has replaced ``begin_update`` on that step (it sees every step, as it would
+    on a step used alone), else the step's unchecked part (the split checked ydd once)."""
+    hook = step.__dict__.get("begin_update")
+    if hook is not None:
+        return hook(ydd, fresh, usable)
+    return step._begin(ydd, fresh, usable)
+
 
 # The head of the split's float workspace (counters and this step's outcome; the kernels in
 # _split_kernels read and write it). The counters are the split's, over all groups: a sample is
@@ -252,19 +261,14 @@ class SplitResidualStep:
                 self._bind()
                 break
         first = self._first
-        # the arguments' check (ResidualStep._checked), written out for the common case
-        if not (ydd.__class__ is _ND and a_bar.__class__ is _ND and b_bar.__class__ is _ND
-                and F64 is ydd.dtype is a_bar.dtype is b_bar.dtype
-                and ydd.shape == first._shape_y and a_bar.shape == first._shape_a
-                and b_bar.shape == first._shape_y and ydd.flags.c_contiguous
-                and a_bar.flags.c_contiguous and b_bar.flags.c_contiguous):
+        if not kernel_ready(ydd, a_bar, b_bar, first._shape_y, first._shape_a):
             ydd, a_bar, b_bar = first._checked("update", ydd, a_bar, b_bar)
         fused = self._fused
         if fused is None:
             return self._update_numpy(ydd, a_bar, b_bar, fresh, usable)
-        label = first._begin(ydd, fresh, usable)
+        label = _begin(first, ydd, fresh, usable)
         for step in self._others:
-            step._begin(ydd, fresh, usable)
+            _begin(step, ydd, fresh, usable)
         ok = fused(label, a_bar, b_bar, self._wss, self._fs, self._ss, self._sw)
         if ok < 0:  # checked above: a group's window of other sizes than its step's
             raise self._shape_error(label, a_bar, b_bar)

@@ -99,6 +99,19 @@ __all__ = ["GATE_REFUSED", "GATE_SHRUNK", "GATE_USED", "GainCheck", "HurwitzGain
 GainCheck = Callable[[np.ndarray, np.ndarray], bool]
 _ND = np.ndarray
 
+
+def kernel_ready(ydd, a_bar, b_bar, shape_y: tuple, shape_a: tuple) -> bool:
+    """True when the label ``ydd`` and the model ``a_bar``, ``b_bar`` are already what the
+    compiled update takes unchanged: float64 C arrays of shapes ``shape_y``, ``shape_a``,
+    ``shape_y``. The common case of an update's argument check, as one expression (no array
+    is converted or copied); anything else goes through ``ResidualStep._checked``, which
+    converts or raises ShapeError."""
+    return (ydd.__class__ is _ND and a_bar.__class__ is _ND and b_bar.__class__ is _ND
+            and F64 is ydd.dtype is a_bar.dtype is b_bar.dtype
+            and ydd.shape == shape_y and a_bar.shape == shape_a and b_bar.shape == shape_y
+            and ydd.flags.c_contiguous and a_bar.flags.c_contiguous
+            and b_bar.flags.c_contiguous)
+
 # The innovation scale: averaged over this many samples first, then a running mean with this
 # half-life in samples (a window's worth at the paper's k = 100: slower than a push, faster
 # than a gait change).
@@ -524,13 +537,7 @@ class ResidualStep:
             self._pending = 0
             self._bound_kernel(self._table)  # shapes checked when bound
             return self.a, self.b
-        # the arguments' check (see _checked), written out for the common case: arrays that
-        # are already what the kernels take
-        if not (ydd.__class__ is _ND and a_bar.__class__ is _ND and b_bar.__class__ is _ND
-                and F64 is ydd.dtype is a_bar.dtype is b_bar.dtype
-                and ydd.shape == self._shape_y and a_bar.shape == self._shape_a
-                and b_bar.shape == self._shape_y and ydd.flags.c_contiguous
-                and a_bar.flags.c_contiguous and b_bar.flags.c_contiguous):
+        if not kernel_ready(ydd, a_bar, b_bar, self._shape_y, self._shape_a):
             ydd, a_bar, b_bar = self._checked("update", ydd, a_bar, b_bar)
         fused = self._fused
         if fused is None:
