@@ -33,7 +33,7 @@ import daqp
 import numpy as np
 from llvmlite import ir
 from numba import carray, types
-from numba.extending import intrinsic
+from numba.extending import intrinsic, register_jitable
 
 from resadapt._compiled import keyed_njit
 from resadapt.errors import ShapeError, UnknownChoiceError
@@ -125,6 +125,14 @@ class QPResult:
     def __repr__(self) -> str:
         return (f"QPResult(found={self.found}, status={self.status!r}, "
                 f"solve_time_s={self.solve_time_s:.3g}, x={self.x!r})")
+
+
+@register_jitable
+def daqp_accepted(exitflag, finite) -> bool:
+    """DAQP's answer is a solution: exit flag 1 (optimal) or 2 (soft optimal), with a finite
+    x. The one test of every direct call, from Python (:meth:`InPlaceQP.record_direct`) and
+    from compiled steps (the biped's CLF-QP, the A1's whole step), where it compiles inline."""
+    return finite and (exitflag == 1 or exitflag == 2)
 
 
 def daqp_found(x: np.ndarray, exitflag: int) -> bool:
@@ -457,7 +465,7 @@ class InPlaceQP:
         fills it."""
         r = self.result
         r.solve_time_s = solve_time_s
-        if finite and (exitflag == 1 or exitflag == 2):
+        if daqp_accepted(exitflag, finite):
             r.found, r.x, r.status = True, self._x, _daqp_status(exitflag)
         else:
             r.found, r.x, r.status = False, None, _refused(exitflag)

@@ -49,6 +49,7 @@ from resadapt.control.qp import (
     InPlaceQPBuilder,
     QPResult,
     QuadraticProgram,
+    daqp_accepted,
     daqp_call,
     daqp_call_table,
 )
@@ -172,13 +173,6 @@ S_ETA, S_H, S_G, S_A, S_UPPER, S_U, S_TORQUE, S_SIZE = range(8)
 
 
 @_kernel
-def accepted(exitflag, finite):
-    """A solution :meth:`InPlaceQP.record_direct` calls found: DAQP's optimal or soft-optimal
-    exit with a finite x."""
-    return finite and (exitflag == 1 or exitflag == 2)
-
-
-@_kernel
 def step_kernel(a, b, ws, table, daqp_table, stance, stamps, at):
     """One control step's QP in one compiled call: :func:`build_ws_kernel` on the arrays at
     the addresses of ``table`` (``S_*``), DAQP on it (:func:`~resadapt.control.qp.
@@ -198,7 +192,7 @@ def step_kernel(a, b, ws, table, daqp_table, stance, stamps, at):
     exitflag, iterations, finite = daqp_call_table(daqp_table)
     stamp(stamps, at + 1)
     slack = math.nan
-    if accepted(exitflag, finite):
+    if daqp_accepted(exitflag, finite):
         slack = take_input(f64_array(daqp_table[D_X], n), stance, f64_array(table[S_U], m),
                            ws[Q_U_PREV:Q_U_PREV + m], f64_array(table[S_TORQUE], m))
     return exitflag, iterations, finite, slack

@@ -48,6 +48,7 @@ import numpy as np
 
 from resadapt._compiled import keyed_njit, stamp
 from resadapt.control.clf import RESCLF
+from resadapt.control.qp import daqp_accepted
 from resadapt.learning import _step_kernels, make_learner
 from resadapt.learning._step_kernels import update_kernel
 from resadapt.learning._step_layout import (
@@ -65,7 +66,6 @@ from resadapt.robots.biped.clf_qp import (
     S_U,
     T_STEP,
     ClfQp,
-    accepted,
     step_table_kernel,
     take_input,
 )
@@ -237,7 +237,7 @@ def residual_step_kernel(stance, fresh, usable, table, first):
     exitflag, iterations, finite, slack = step_table_kernel(
         f64_array(table[first + R_A], 16).reshape((4, 4)), f64_array(table[first + R_B], 4),
         table, o, stance, stamps, 4)
-    if own and accepted(exitflag, finite):
+    if own and daqp_accepted(exitflag, finite):
         u = f64_array(table[o + T_STEP + S_U], 4)
         u_held = f64_array(table[first + R_U_HELD], 4)
         for k in range(4):

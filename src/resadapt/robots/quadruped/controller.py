@@ -32,7 +32,7 @@ import numpy as np
 
 from resadapt._compiled import stamp
 from resadapt.control.gait import F_STANCE, PeriodicGait, gait_phase, schedule
-from resadapt.control.qp import D_SIZE, daqp_call_table
+from resadapt.control.qp import D_SIZE, daqp_accepted, daqp_call_table
 from resadapt.learning._split_kernels import split_kernel
 from resadapt.learning._step_kernels import update_kernel
 from resadapt.learning._step_layout import (
@@ -325,18 +325,31 @@ def solve_and_drive_at(table):
     state = f64_array(table[T_STATE], ST_SIZE)
     ctrl = f64_array(table[T_CTRL], C_SIZE)
     qbuf = f64_array(table[T_QP], Q_SIZE)
+    _fill_qp_at(table, state, ctrl, qbuf, flags[F_STANCE])
+    outcome = daqp_call_table(table[T_DAQP:T_DAQP + D_SIZE])
+    _legs_at(table, times, flags, state, ctrl, qbuf)
+    return outcome
+
+
+@kernel
+def _fill_qp_at(table, state, ctrl, qbuf, stance):
+    """The stance QP of the model at ``T_MODEL_A``, ``T_MODEL_B`` built into the QP's arrays
+    of the step's table (:func:`~.stance_qp.fill_stance_qp_at`)."""
     n_rows = table[T_N_ROWS]
     n_bounds = 12 + n_rows
     fill_stance_qp_at(f64_matrix(table[T_MODEL_A], 6, 6), f64_array(table[T_MODEL_B], 6), state,
-                      flags[F_STANCE], ctrl[C_PDD_DES:C_PDD_DES + 6], qbuf,
+                      stance, ctrl[C_PDD_DES:C_PDD_DES + 6], qbuf,
                       f64_matrix(table[T_H], 12, 12), f64_array(table[T_G], 12),
                       f64_matrix(table[T_A], n_rows, 12), f64_array(table[T_BU], n_bounds),
                       f64_array(table[T_BL], n_bounds))
-    outcome = daqp_call_table(table[T_DAQP:T_DAQP + D_SIZE])
+
+
+@kernel
+def _legs_at(table, times, flags, state, ctrl, qbuf):
+    """:func:`legs_at` on the leg geometry and motors of the step's table."""
     legs_at(times, flags, state, ctrl, qbuf, f64_matrix(table[T_KIN], 4, N_KIN),
             f64_array(table[T_ACT], table[T_N_ACT]),
             f64_array(table[T_OUT_CTRL], table[T_N_OUT_CTRL]))
-    return outcome
 
 
 # The whole step's table (``TrotController.whole_table``): the step's table (T_*), then the
@@ -470,13 +483,7 @@ def rest_step_at(table, code, fresh):
     times, flags = _gait_at(table)
     state = f64_array(table[T_STATE], ST_SIZE)
     qbuf = f64_array(table[T_QP], Q_SIZE)
-    n_rows = table[T_N_ROWS]
-    n_bounds = 12 + n_rows
-    fill_stance_qp_at(f64_matrix(table[T_MODEL_A], 6, 6), f64_array(table[T_MODEL_B], 6),
-                      state, flags[F_STANCE], ctrl[C_PDD_DES:C_PDD_DES + 6], qbuf,
-                      f64_matrix(table[T_H], 12, 12), f64_array(table[T_G], 12),
-                      f64_matrix(table[T_A], n_rows, 12), f64_array(table[T_BU], n_bounds),
-                      f64_array(table[T_BL], n_bounds))
+    _fill_qp_at(table, state, ctrl, qbuf, flags[F_STANCE])
     stamp(stamps, 5)
     exitflag, iterations, finite = daqp_call_table(table[T_DAQP:T_DAQP + D_SIZE])
     stamp(stamps, 6)
@@ -488,12 +495,10 @@ def rest_step_at(table, code, fresh):
     if stamps != 0:
         qbuf[Q_SOLVE_S] = (i64_array(stamps, N_STAMPS)[6]
                            - i64_array(stamps, N_STAMPS)[5]) * 1e-9
-    if not (finite and (exitflag == 1 or exitflag == 2)):
+    if not daqp_accepted(exitflag, finite):
         _copy_stamp(stamps, 7)  # the caller makes the fallback's legs
         return code | W_DONE
-    legs_at(times, flags, state, ctrl, qbuf, f64_matrix(table[T_KIN], 4, N_KIN),
-            f64_array(table[T_ACT], table[T_N_ACT]),
-            f64_array(table[T_OUT_CTRL], table[T_N_OUT_CTRL]))
+    _legs_at(table, times, flags, state, ctrl, qbuf)
     if kind != K_NOMINAL:
         wrench = ctrl[C_WRENCH:C_WRENCH + 6]
         u0 = f64_array(table[W_U0], 6)
